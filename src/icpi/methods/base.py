@@ -1,0 +1,57 @@
+"""One interface for ICPI and the baselines (paper Sec. 4 and 5.1.1).
+
+A method proposes the next policy from the history of rollouts on the current instance; the
+runner executes it. `propose` is a pure function of (task, history, seed): a method keeps no
+state between calls and draws any randomness from `numpy.random.default_rng([seed, i])`
+with i = len(history), so an interrupted run resumes exactly by replaying its history.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from icpi.tasks.base import Rollout, Task
+
+
+class MethodError(ValueError):
+    """A bad input to a method (unknown name, empty history, dataset for another task)."""
+
+
+@dataclass
+class Proposal:
+    """The next policy to try, and what the method wants recorded about how it got there.
+
+    `info` holds JSON-serialisable values only, e.g. the LLM `prompt` and `reply`, the number
+    of `attempts`, and `fallback: true` when the method had to fall back.
+    """
+
+    theta: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def best_so_far(history: Sequence[Rollout]) -> Rollout:
+    """The rollout of lowest cost (the earliest one on ties)."""
+    if not history:
+        raise MethodError("a method needs at least one rollout (theta_0's) to propose from")
+    return min(history, key=lambda r: r.cost)
+
+
+def episode_rng(seed: int, history: Sequence[Rollout]) -> np.random.Generator:
+    """The random generator for the proposal after `len(history)` rollouts of episode `seed`."""
+    return np.random.default_rng([int(seed), len(history)])
+
+
+class Method(ABC):
+    """Proposes theta^{i+1} from the rollouts so far of one task instance."""
+
+    name: str
+    #: True when the method queries a language model
+    uses_llm: bool = False
+
+    @abstractmethod
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        """The next policy (inside the task's bounds) given the rollouts so far."""

@@ -1,0 +1,156 @@
+"""The task interface: a distribution P(tau) over hidden task parameters, and rollouts.
+
+Paper Sec. 3: a task tau ~ P(tau) is solved by a parametric policy pi_theta; a rollout gives
+the state trajectory s_1..T, the cost C_tau(s_1..T) and the error e = s_t - tau_g (Sec. 4.2)
+that ICPI tokenizes. Everything that crosses into `data/`, `methods/` and `experiments/` is
+one of the plain data classes below.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class TaskError(ValueError):
+    """A bad input to a task (unknown name, non-finite policy, bad seed)."""
+
+
+class SimulationError(RuntimeError):
+    """A rollout that cannot be trusted (MuJoCo warning, divergence, puck never at rest)."""
+
+
+@dataclass(frozen=True)
+class PolicySpace:
+    """Box bounds of the policy parameters theta, with a name and a unit for each."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    low: np.ndarray
+    high: np.ndarray
+
+    def __post_init__(self) -> None:
+        low = np.asarray(self.low, dtype=float)
+        high = np.asarray(self.high, dtype=float)
+        if not (len(self.names) == len(self.units) == low.size == high.size):
+            raise ValueError("names, units, low and high must have one entry per parameter")
+        if np.any(high <= low):
+            raise ValueError(f"every upper bound must exceed its lower bound: {low} vs {high}")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+
+    @property
+    def dim(self) -> int:
+        return self.low.size
+
+    @property
+    def width(self) -> np.ndarray:
+        """theta_max - theta_min, per parameter (the paper's Delta theta_max)."""
+        return self.high - self.low
+
+    def check(self, theta: object) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Validate theta: refuse wrong shapes and non-finite values, clip the rest to bounds.
+
+        Returns (requested, clipped, was_clipped).
+        """
+        try:
+            requested = np.asarray(theta, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise TaskError(f"theta must be {self.dim} numbers {self.names}, got {theta!r}") from exc
+        if requested.size != self.dim:
+            raise TaskError(
+                f"theta must have {self.dim} values {self.names}, got {requested.size}: {theta!r}"
+            )
+        if not np.all(np.isfinite(requested)):
+            raise TaskError(f"theta must be finite, got {requested.tolist()} for {self.names}")
+        clipped = np.clip(requested, self.low, self.high)
+        return requested, clipped, bool(np.any(clipped != requested))
+
+    def describe(self) -> str:
+        return ", ".join(
+            f"{n} in [{lo:g}, {hi:g}] {u}"
+            for n, u, lo, hi in zip(self.names, self.units, self.low, self.high, strict=True)
+        )
+
+
+@dataclass
+class Rollout:
+    """The outcome of executing one policy on one task instance.
+
+    `theta` is what was executed (after clipping to bounds); `requested_theta` is what was asked
+    for and `clipped` says whether the two differ. `states` is the tracked state s_1..T
+    (T x 2, task units, e.g. metres on the table plane) sampled at `times` (seconds).
+    `error` is e = s_t - tau_g with t chosen by the task (Sec. 4.2); `cost` is C_tau.
+    """
+
+    theta: np.ndarray
+    requested_theta: np.ndarray
+    clipped: bool
+    states: np.ndarray
+    times: np.ndarray
+    goal: np.ndarray
+    error: np.ndarray
+    cost: float
+    info: dict = field(default_factory=dict)
+
+
+class TaskInstance(ABC):
+    """One draw tau ~ P(tau): hidden parameters fixed, policy free."""
+
+    task: Task
+    seed: int
+    tau: dict[str, float]
+    goal: np.ndarray
+
+    @abstractmethod
+    def rollout(self, theta: object) -> Rollout:
+        """Execute policy theta (clipped to bounds, refused if non-finite) and score it."""
+
+
+class Task(ABC):
+    """A family of task instances sharing a policy space, a cost and an error encoding."""
+
+    #: registry name, e.g. "slide"
+    name: str
+    #: True when tau includes the goal tau_g (the "-gc" variants)
+    goal_conditioned: bool
+    #: the policy space of theta
+    space: PolicySpace
+    #: the policy every method starts from (paper Sec. 5.1.2: same start for fair comparison)
+    theta_0: np.ndarray
+    #: dimension of the state s_t and of the error e
+    state_dim: int = 2
+    #: a short description of the physics version: datasets built with another version are refused
+    version: str = "1"
+
+    @property
+    def theta_min(self) -> np.ndarray:
+        return self.space.low
+
+    @property
+    def theta_max(self) -> np.ndarray:
+        return self.space.high
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self.space.names
+
+    @property
+    def param_units(self) -> tuple[str, ...]:
+        return self.space.units
+
+    @abstractmethod
+    def sample(self, seed: int) -> TaskInstance:
+        """Draw the hidden task parameters deterministically from `seed` (a non-negative int)."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"
+
+
+def check_seed(seed: object) -> int:
+    """Seeds are non-negative integers; anything else is refused by name."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
+        raise TaskError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
