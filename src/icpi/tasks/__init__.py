@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 
 from icpi.tasks.base import (
@@ -20,11 +21,13 @@ from icpi.tasks.base import (
     TaskInstance,
 )
 
-_REGISTRY: dict[str, Callable[[], Task]] = {}
+#: name -> factory, or "module:attribute" of a factory imported on first use (so importing
+#: icpi.tasks does not build any MuJoCo model)
+_REGISTRY: dict[str, Callable[[], Task] | str] = {}
 
 
-def register(name: str, factory: Callable[[], Task]) -> None:
-    """Make `factory` available as `make(name)`; names are unique."""
+def register(name: str, factory: Callable[[], Task] | str) -> None:
+    """Make `factory` (a callable or "module:attribute") available as `make(name)`."""
     if name in _REGISTRY:
         raise ValueError(f"task {name!r} is already registered")
     _REGISTRY[name] = factory
@@ -41,17 +44,14 @@ def make(name: str) -> Task:
         factory = _REGISTRY[name]
     except KeyError:
         raise TaskError(f"unknown task {name!r}; known tasks: {', '.join(names())}") from None
+    if isinstance(factory, str):
+        module, _, attribute = factory.partition(":")
+        factory = getattr(importlib.import_module(module), attribute)
     return factory()
 
 
-def _register_builtin() -> None:
-    from icpi.tasks.slide import SlideGoalTask, SlideTask
-
-    register("slide", SlideTask)
-    register("slide-gc", SlideGoalTask)
-
-
-_register_builtin()
+register("slide", "icpi.tasks.slide:SlideTask")
+register("slide-gc", "icpi.tasks.slide:SlideGoalTask")
 
 __all__ = [
     "PolicySpace",

@@ -1,0 +1,123 @@
+"""Build a policy-improvement dataset by brute force (paper Sec. 4.4).
+
+For each training instance tau_j (seeds ``first_seed, first_seed + 1, ...``, disjoint from the
+held-out test seeds ``[0, TRAINING_SEED_START)`` that the benchmark uses):
+
+1. theta*_j = brute-force search over the policy bounds (`icpi.data.search.brute_force`: a
+   coarse grid refined locally);
+2. draw `samples_per_instance` policies near theta*_j: theta = theta* + eta * w * z with
+   z ~ N(0, I), w = theta_max - theta_min and a per-sample scale eta drawn log-uniformly in
+   [NEAR_SCALE_MIN, NEAR_SCALE_MAX], clipped to the bounds. The spread of scales gives labels
+   both for fine corrections and for the large first corrections a run starts with;
+3. roll each theta out and label it delta_theta = theta* - theta (theta as executed).
+
+A sample whose rollout fails (SimulationError) is redrawn, up to a bounded number of times,
+and counted in the dataset's meta; so is an instance whose theta* misses the goal by more
+than SOLVED_TOL_M.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from icpi.data.dataset import ImprovementDataset
+from icpi.data.search import brute_force
+from icpi.tasks.base import SimulationError, Task
+
+#: benchmark (held-out) instances use seeds below this; training instances use seeds from it
+TRAINING_SEED_START = 1_000_000
+NEAR_SCALE_MIN = 0.02
+NEAR_SCALE_MAX = 0.30
+SOLVED_TOL_M = 0.01
+MAX_REDRAWS = 20
+
+
+def build_dataset(
+    task: Task,
+    *,
+    n_instances: int = 30,
+    samples_per_instance: int = 10,
+    first_seed: int = TRAINING_SEED_START,
+    progress: Callable[[int, int], None] | None = None,
+) -> ImprovementDataset:
+    """Brute-force `n_instances` training instances and label policies sampled near theta*.
+
+    `progress(done, total)` is called after each instance. Deterministic for given arguments.
+    """
+    if n_instances < 1 or samples_per_instance < 1:
+        raise ValueError(
+            f"n_instances and samples_per_instance must be >= 1, got {n_instances}, "
+            f"{samples_per_instance}"
+        )
+    if first_seed < TRAINING_SEED_START:
+        raise ValueError(
+            f"training seeds must start at or above {TRAINING_SEED_START} (seeds below are "
+            f"held-out test instances), got first_seed={first_seed}"
+        )
+    space = task.space
+    rows: dict[str, list] = {k: [] for k in ("theta", "error", "delta", "theta_star", "cost",
+                                             "goal", "instance_seed", "states")}
+    star_costs: list[float] = []
+    failed_rollouts = 0
+    search_rollouts = 0
+    started = time.perf_counter()
+    for j in range(n_instances):
+        seed = first_seed + j
+        instance = task.sample(seed)
+        found = brute_force(instance)
+        search_rollouts += found.n_rollouts
+        star_costs.append(float(found.cost))
+        theta_star = np.asarray(found.theta, dtype=float)
+        rng = np.random.default_rng([seed, 7])
+        kept = 0
+        redraws = 0
+        while kept < samples_per_instance:
+            eta = np.exp(rng.uniform(np.log(NEAR_SCALE_MIN), np.log(NEAR_SCALE_MAX)))
+            theta = np.clip(theta_star + eta * space.width * rng.standard_normal(space.dim),
+                            space.low, space.high)
+            try:
+                result = instance.rollout(theta)
+            except SimulationError:
+                failed_rollouts += 1
+                redraws += 1
+                if redraws > MAX_REDRAWS:
+                    raise
+                continue
+            rows["theta"].append(result.theta)
+            rows["error"].append(result.error)
+            rows["delta"].append(theta_star - result.theta)
+            rows["theta_star"].append(theta_star)
+            rows["cost"].append(result.cost)
+            rows["goal"].append(result.goal)
+            rows["instance_seed"].append(seed)
+            rows["states"].append(np.asarray(result.states, dtype=float))
+            kept += 1
+        if progress is not None:
+            progress(j + 1, n_instances)
+    elapsed = time.perf_counter() - started
+    star = np.asarray(star_costs)
+    meta = {
+        "builder": "icpi.data.build.build_dataset",
+        "n_instances": n_instances,
+        "samples_per_instance": samples_per_instance,
+        "first_seed": first_seed,
+        "near_scale": [NEAR_SCALE_MIN, NEAR_SCALE_MAX],
+        "theta_star_cost_m": {"max": float(star.max()), "mean": float(star.mean())},
+        "unsolved_instances": int(np.sum(star > SOLVED_TOL_M)),
+        "failed_rollouts": failed_rollouts,
+        "search_rollouts": search_rollouts,
+        "build_seconds": round(elapsed, 1),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    states = rows.pop("states")
+    return ImprovementDataset(
+        task=task.name,
+        task_version=task.version,
+        states=states,
+        meta=meta,
+        **{k: np.asarray(v, dtype=np.int64 if k == "instance_seed" else float)
+           for k, v in rows.items()},
+    )
