@@ -58,8 +58,19 @@ def build_dataset(
             f"held-out test instances), got first_seed={first_seed}"
         )
     space = task.space
-    rows: dict[str, list] = {k: [] for k in ("theta", "error", "delta", "theta_star", "cost",
-                                             "goal", "instance_seed", "states")}
+    rows: dict[str, list] = {
+        k: []
+        for k in (
+            "theta",
+            "error",
+            "delta",
+            "theta_star",
+            "cost",
+            "goal",
+            "instance_seed",
+            "states",
+        )
+    }
     star_costs: list[float] = []
     failed_rollouts = 0
     search_rollouts = 0
@@ -76,8 +87,11 @@ def build_dataset(
         redraws = 0
         while kept < samples_per_instance:
             eta = np.exp(rng.uniform(np.log(NEAR_SCALE_MIN), np.log(NEAR_SCALE_MAX)))
-            theta = np.clip(theta_star + eta * space.width * rng.standard_normal(space.dim),
-                            space.low, space.high)
+            theta = np.clip(
+                theta_star + eta * space.width * rng.standard_normal(space.dim),
+                space.low,
+                space.high,
+            )
             try:
                 result = instance.rollout(theta)
             except SimulationError:
@@ -118,6 +132,8 @@ def build_dataset(
         task_version=task.version,
         states=states,
         meta=meta,
-        **{k: np.asarray(v, dtype=np.int64 if k == "instance_seed" else float)
-           for k, v in rows.items()},
+        **{
+            k: np.asarray(v, dtype=np.int64 if k == "instance_seed" else float)
+            for k, v in rows.items()
+        },
     )

@@ -80,9 +80,7 @@ class ImprovementDataset:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         header = dict(self.meta)
-        header.update(
-            format_version=FORMAT_VERSION, task=self.task, task_version=self.task_version
-        )
+        header.update(format_version=FORMAT_VERSION, task=self.task, task_version=self.task_version)
         lengths = [len(s) for s in self.states]
         offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
         flat = np.concatenate(self.states) if self.states else np.zeros((0, 2))
@@ -150,7 +148,9 @@ def shipped_path(task: str) -> Path:
     return Path(str(resources.files("icpi.data").joinpath("files", f"{task}.npz")))
 
 
-def load_for(task_name: str, task_version: str, path: str | Path | None = None) -> ImprovementDataset:
+def load_for(
+    task_name: str, task_version: str, path: str | Path | None = None
+) -> ImprovementDataset:
     """Load the dataset for a task (the shipped one unless `path` is given) and check it fits."""
     dataset = load(shipped_path(task_name) if path is None else path)
     if dataset.task != task_name:

@@ -58,7 +58,9 @@ class PolicySpace:
         try:
             requested = np.asarray(theta, dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
-            raise TaskError(f"theta must be {self.dim} numbers {self.names}, got {theta!r}") from exc
+            raise TaskError(
+                f"theta must be {self.dim} numbers {self.names}, got {theta!r}"
+            ) from exc
         if requested.size != self.dim:
             raise TaskError(
                 f"theta must have {self.dim} values {self.names}, got {requested.size}: {theta!r}"
