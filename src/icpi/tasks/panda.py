@@ -1,0 +1,220 @@
+"""A Franka Emika Panda arm built from its published kinematics, and its inverse kinematics.
+
+The paper's `slide` tasks (Sec. 3.1.1-3.1.2) strike a puck with a cylindrical end effector on a
+Panda. No Panda model can be downloaded here, so the arm is generated as MJCF from the vendor's
+modified Denavit-Hartenberg (Craig) parameters, with primitive geoms, the vendor's joint limits
+and the link masses published by Franka (also identified by Gaz et al., RA-L 2019). Link inertias
+are those of the primitive geoms with those masses: the arm is stiffly servoed, so its own
+inertia barely shows in the puck's motion.
+
+Only the tool collides (through explicit contact pairs built by the task); every other arm geom
+has contype = conaffinity = 0 (research notes Sec. 1).
+
+Joints are driven by a position servo plus a velocity servo per joint (velocity feed-forward),
+with armature and gravity compensation, never by mocap or by overwriting qpos (research notes:
+a mocap tool gives the contact zero velocity and the puck travels 3 % less).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+#: modified DH (Craig) per joint i = 1..7: (a_{i-1} m, d_i m, alpha_{i-1} rad)
+DH: tuple[tuple[float, float, float], ...] = (
+    (0.0, 0.333, 0.0),
+    (0.0, 0.0, -np.pi / 2),
+    (0.0, 0.316, np.pi / 2),
+    (0.0825, 0.0, np.pi / 2),
+    (-0.0825, 0.384, -np.pi / 2),
+    (0.0, 0.0, np.pi / 2),
+    (0.088, 0.0, np.pi / 2),
+)
+#: flange offset along joint 7's axis, metres
+FLANGE_D = 0.107
+
+#: vendor joint position limits, radians
+Q_LOW = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+Q_HIGH = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+#: vendor joint velocity limits, rad/s (checked by the task, not enforced by the model)
+QDOT_MAX = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
+#: published link masses, kg (links 1..7; Franka's URDF / Gaz et al. 2019)
+LINK_MASS = (4.970684, 0.646926, 3.228604, 3.587895, 1.225946, 1.666555, 0.735522)
+#: base (link 0) mass, kg
+BASE_MASS = 0.629769
+
+#: "ready" posture of the vendor, radians: the null-space rest posture of the IK
+Q_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+
+#: servo gains per joint: position kp (N m / rad), velocity kv (N m s / rad); notes Sec. 1
+KP = (4500.0, 4500.0, 4500.0, 4500.0, 3000.0, 3000.0, 3000.0)
+KV = (200.0, 200.0, 200.0, 200.0, 120.0, 120.0, 120.0)
+#: reflected rotor inertia per joint, kg m^2
+ARMATURE = 0.1
+
+#: the tool axis (flange -> tip) when it points down at the table, world frame
+TOOL_DOWN = np.array([0.0, 0.0, -1.0])
+
+JOINT_NAMES = tuple(f"panda_joint{i}" for i in range(1, 8))
+TOOL_GEOM = "tool"
+TOOL_SITE = "tool_tip"
+
+
+@dataclass(frozen=True)
+class Tool:
+    """The cylindrical end effector, coaxial with the flange (pointing down at the table)."""
+
+    radius: float = 0.015  #: m
+    length: float = 0.15  #: m, flange to tip
+    mass: float = 0.4  #: kg
+
+
+def _link_geom(pos_next: np.ndarray, mass: float, radius: float) -> str:
+    """A capsule from this link's frame origin to the next joint's origin (sphere if coincident)."""
+    common = f'contype="0" conaffinity="0" mass="{mass:.6f}" rgba="0.9 0.9 0.92 1"'
+    if np.linalg.norm(pos_next) < 1e-6:
+        return f'<geom type="sphere" size="{radius:.4f}" {common}/>'
+    x, y, z = pos_next
+    return (
+        f'<geom type="capsule" size="{radius:.4f}" fromto="0 0 0 {x:.6f} {y:.6f} {z:.6f}" '
+        f"{common}/>"
+    )
+
+
+def arm_xml(tool: Tool, base_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
+    """The worldbody MJCF of the arm: link 0 at `base_pos` (m), link i's frame = Craig frame i.
+
+    Craig's transform from frame i-1 to frame i is Rx(alpha) Tx(a) Rz(q) Tz(d); since Rx and Tx
+    commute, and Rz and Tz commute, body i sits at Tx(a) Rx(alpha) Tz(d) and its hinge is its
+    own z axis.
+    """
+    radii = (0.06, 0.06, 0.055, 0.055, 0.05, 0.045, 0.04)
+    bodies: list[tuple[str, str]] = []
+    offsets = []
+    for a, d, alpha in DH:
+        pos = np.array([a, -d * np.sin(alpha), d * np.cos(alpha)])
+        quat = np.array([np.cos(alpha / 2), np.sin(alpha / 2), 0.0, 0.0])
+        offsets.append((pos, quat))
+    # the geom of link i spans to the origin of frame i+1 (the flange for link 7)
+    nexts = [offsets[i + 1][0] for i in range(6)] + [np.array([0.0, 0.0, FLANGE_D])]
+    for i in range(7):
+        pos, quat = offsets[i]
+        open_tag = (
+            f'<body name="panda_link{i + 1}" pos="{pos[0]:.6f} {pos[1]:.6f} {pos[2]:.6f}" '
+            f'quat="{quat[0]:.9f} {quat[1]:.9f} {quat[2]:.9f} {quat[3]:.9f}" gravcomp="1">'
+            f'<joint name="{JOINT_NAMES[i]}" type="hinge" axis="0 0 1" '
+            f'range="{Q_LOW[i]:.4f} {Q_HIGH[i]:.4f}" armature="{ARMATURE}"/>'
+            + _link_geom(nexts[i], LINK_MASS[i], radii[i])
+        )
+        bodies.append((open_tag, "</body>"))
+    half = tool.length / 2
+    tool_body = (
+        f'<body name="tool" pos="0 0 {FLANGE_D:.6f}" gravcomp="1">'
+        f'<geom name="{TOOL_GEOM}" type="cylinder" size="{tool.radius:.4f} {half:.4f}" '
+        f'pos="0 0 {half:.4f}" mass="{tool.mass:.4f}" contype="0" conaffinity="0" '
+        f'rgba="0.2 0.3 0.8 1"/>'
+        f'<site name="{TOOL_SITE}" pos="0 0 {tool.length:.6f}" size="0.005"/>'
+        "</body>"
+    )
+    inner = tool_body
+    for open_tag, close_tag in reversed(bodies):
+        inner = open_tag + inner + close_tag
+    bx, by, bz = base_pos
+    return (
+        f'<body name="panda_link0" pos="{bx} {by} {bz}">'
+        f'<geom type="cylinder" size="0.07 0.05" pos="0 0 0.05" mass="{BASE_MASS}" '
+        f'contype="0" conaffinity="0" rgba="0.9 0.9 0.92 1"/>' + inner + "</body>"
+    )
+
+
+def actuator_xml() -> str:
+    """Position servo (ctrl = q_ref, rad) then velocity servo (ctrl = qdot_ref, rad/s) per joint.
+
+    Control vector layout: [q_ref (7), qdot_ref (7)].
+    """
+    pos = "".join(
+        f'<position name="{j}_pos" joint="{j}" kp="{kp}" ctrlrange="{lo:.4f} {hi:.4f}"/>'
+        for j, kp, lo, hi in zip(JOINT_NAMES, KP, Q_LOW, Q_HIGH, strict=True)
+    )
+    vel = "".join(
+        f'<velocity name="{j}_vel" joint="{j}" kv="{kv}"/>'
+        for j, kv in zip(JOINT_NAMES, KV, strict=True)
+    )
+    return pos + vel
+
+
+class IKError(RuntimeError):
+    """Inverse kinematics did not reach the target (unreachable or a joint limit in the way)."""
+
+
+class ArmKinematics:
+    """Tool-tip forward and inverse kinematics on a compiled model containing the arm.
+
+    Uses MuJoCo's own kinematics of that model, so IK and simulation cannot disagree.
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE)
+        joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINT_NAMES]
+        self.qadr = np.array([model.jnt_qposadr[j] for j in joints])
+        self.dadr = np.array([model.jnt_dofadr[j] for j in joints])
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+
+    def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool-tip position (world, m) and tool axis (unit vector, flange -> tip) at joints q."""
+        self.data.qpos[self.qadr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        xmat = self.data.site_xmat[self.site].reshape(3, 3)
+        return self.data.site_xpos[self.site].copy(), xmat[:, 2].copy()
+
+    def solve(
+        self,
+        target: np.ndarray,
+        q_init: np.ndarray,
+        *,
+        q_rest: np.ndarray = Q_READY,
+        axis: np.ndarray = TOOL_DOWN,
+        tol: float = 1e-6,
+        max_iter: int = 200,
+        damping: float = 1e-4,
+        null_gain: float = 0.2,
+        max_step: float = 0.2,
+    ) -> np.ndarray:
+        """Joints putting the tool tip at `target` (world, m) with the tool along `axis`.
+
+        Damped least squares on the 5-D task (3 position + 2 tilt; rotation about the tool axis
+        is free), with a null-space pull towards `q_rest` for the 2 redundant DOF. Warm-start
+        with `q_init`. Raises IKError if the residual stays above `tol` (m, and rad of tilt).
+        """
+        q = np.clip(np.asarray(q_init, dtype=float).copy(), Q_LOW, Q_HIGH)
+        axis = axis / np.linalg.norm(axis)
+        err_norm = np.inf
+        for _ in range(max_iter):
+            pos, z = self.forward(q)
+            e_pos = target - pos
+            e_rot = np.cross(z, axis)
+            err_norm = max(np.linalg.norm(e_pos), np.linalg.norm(e_rot))
+            if err_norm < tol:
+                return q
+            mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
+            # tilt rows only: project the angular Jacobian onto the plane normal to the tool axis
+            proj = np.eye(3) - np.outer(z, z)
+            jac = np.vstack([self._jacp[:, self.dadr], proj @ self._jacr[:, self.dadr]])
+            err = np.concatenate([e_pos, e_rot])
+            jjt = jac @ jac.T + damping**2 * np.eye(6)
+            jpinv = jac.T @ np.linalg.solve(jjt, np.eye(6))
+            dq = jpinv @ err + (np.eye(7) - jpinv @ jac) @ (null_gain * (q_rest - q))
+            step = np.max(np.abs(dq))
+            if step > max_step:
+                dq *= max_step / step
+            q = np.clip(q + dq, Q_LOW + 1e-3, Q_HIGH - 1e-3)
+        raise IKError(
+            f"IK did not converge to tool tip {np.round(target, 4).tolist()} m "
+            f"(residual {err_norm:.2e} after {max_iter} iterations)"
+        )

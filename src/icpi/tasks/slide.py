@@ -1,0 +1,431 @@
+"""The `slide` and `slide-gc` tasks (paper Sec. 3.1.1-3.1.2): a Panda strikes a puck to a goal.
+
+Scene (MuJoCo 4.0.1). A Franka Panda (`icpi.tasks.panda`) stands on a table, base at the world
+origin; a cylindrical tool (radius 0.015 m, 0.35 m long) points down at the table, its tip 4 mm
+above it. All positions below are *table-plane coordinates* (metres): the world x-y plane shifted by
+`TABLE_ORIGIN` = (0.30, 0) m, so x points away from the robot. A puck (a cylinder 0.02 m tall,
+density 1400 kg/m^3) lies on the table; it moves in the plane only (slide x, y, z + hinge z: a
+free-joint cylinder hops between rims, research notes Sec. 1). Only tool-puck and puck-table
+collide (explicit contact pairs); the tool-puck contact is overdamped (solref 0.005 2, an
+inelastic push; the default 0.02 1 re-contacts and makes jumps). implicitfast, 1 ms, elliptic
+cones.
+
+Policy theta = (angle rad, distance m, duration s) (Sec. 3.1.1): the tool tip follows the
+paper's linear interpolation p(t) = p0 + (t / theta_t) theta_d (cos theta_a, sin theta_a) for
+t in [0, theta_t], then holds. The arm realises it through IK (`panda.ArmKinematics`) at
+`IK_KNOTS` points of the path parameter s in [0, 1], a cubic spline q(s), and per-joint position
++ velocity servos fed q(t) and qdot(t) = q'(s) / theta_t; the Cartesian error of the spline from
+the line is checked (< 1 mm) on every rollout. Bounds: angle in [-0.464, 0.464] rad (+-26.6 deg),
+distance in [0.112, 0.35] m, duration in [0.5, 5.0] s, so the tool speed is 0.022-0.7 m/s.
+
+The rollout runs natively (`mujoco.rollout`) until the puck is at rest, i.e. after the push
+(t >= theta_t) its planar speed is below `REST_SPEED` = 1 mm/s (it then slides < 2 um more), or
+fails with SimulationError after `REST_CAP` = 10 s past the push. The state s_t is the puck
+centre in table-plane coordinates, sampled at 100 Hz; cost = ||s_T - tau_g|| (Eq. 2) and error
+e = s_T - tau_g (Sec. 4.2).
+
+`slide` (SlideTask): tool starts at (0, 0), puck at (0.1, 0), goal tau_g = (0.8, 0) m. Hidden
+tau = (puck radius, puck-table friction coefficient), uniform:
+
+- radius in [0.025, 0.045] m: sets the tool-puck gap (0.04-0.06 m) before contact, so where the
+  push starts, and the puck mass.
+- friction mu in [0.02, 0.05] (a waxed, shuffleboard-like surface). After the push the puck
+  slides ~ v^2 / (2 mu g) with v = theta_d / theta_t <= 0.7 m/s, i.e. at most 0.025 / mu m. To
+  reach x = 0.8 the slide must cover about 0.7 - (0.35 - gap) >= 0.39 m, which needs
+  mu <= 0.06: mu_max = 0.05 keeps every instance solvable with margin. Across the range the
+  required launch speed varies by sqrt(2.5) = 1.6x, so theta* varies materially; mu_min = 0.02
+  keeps slow, long pushes (>= 1.2 s) in play.
+
+`slide-gc` (SlideGoalTask): radius 0.035 m and mu 0.035 fixed; tau_g uniform in the rectangle
+x in [0.45, 0.85] m, y in [-0.15, 0.15] m. theta_a is the approach angle to the puck: the tool
+starts 0.1 m behind the puck centre along theta_a (the same centre distance as in `slide`) and
+moves through it, so contact is always made and the puck leaves along theta_a. The rectangle is
+0.35-0.77 m from the puck at bearings within +-0.405 rad, inside the reach of the bounds
+(0.06-1.0 m, +-0.464 rad); `tests/tasks/test_slide_solvable.py` verifies it by brute force.
+
+theta_0 (both tasks) = the middle of the bounds, (0 rad, 0.231 m, 2.75 s): a straight, slow
+push that leaves the puck well short of every goal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from icpi.tasks import panda, sim
+from icpi.tasks.base import (
+    PolicySpace,
+    Rollout,
+    SimulationError,
+    Task,
+    TaskInstance,
+    check_seed,
+)
+
+#: world (x, y) of the table-plane origin, m: every tool path is reachable from the base at (0, 0)
+TABLE_ORIGIN = (0.30, 0.0)
+#: tool start of `slide`, table-plane m
+TOOL_START = np.array([0.0, 0.0])
+#: puck start (both tasks), table-plane m
+PUCK_START = np.array([0.1, 0.0])
+#: goal of `slide`, table-plane m
+SLIDE_GOAL = np.array([0.8, 0.0])
+#: tool-puck centre distance at the start of `slide-gc`, m (the same as in `slide`)
+GC_APPROACH = 0.1
+
+TOOL = panda.Tool(radius=0.015, length=0.35, mass=0.6)
+#: tool tip height above the table, m (the tool touches the puck's side, never the table)
+TOOL_TIP_HEIGHT = 0.004
+PUCK_HALF_HEIGHT = 0.01  #: m
+PUCK_DENSITY = 1400.0  #: kg/m^3 (acetal)
+#: tool-puck Coulomb friction (steel on plastic)
+TOOL_PUCK_FRICTION = 0.2
+#: tool-puck contact: overdamped (time constant 5 ms, damping ratio 2), research notes Sec. 1
+TOOL_PUCK_SOLREF = (0.005, 2.0)
+
+SLIDE_RADIUS = (0.025, 0.045)  #: m, uniform
+SLIDE_FRICTION = (0.02, 0.05)  #: uniform
+GC_RADIUS = 0.035  #: m
+GC_FRICTION = 0.035
+GC_GOAL_LOW = np.array([0.45, -0.15])  #: table-plane m
+GC_GOAL_HIGH = np.array([0.85, 0.15])  #: table-plane m
+
+#: the puck is at rest once its planar speed is below this after the push, m/s
+REST_SPEED = 1e-3
+#: a rollout fails if the puck is not at rest this long after the push, s
+REST_CAP = 10.0
+#: states are recorded at this rate, Hz
+SAMPLE_RATE = 100.0
+#: IK solutions along the path parameter s in [0, 1], splined into q(s)
+IK_KNOTS = 41
+#: the splined tool path must stay this close to the paper's line, m
+PATH_TOLERANCE = 1e-3
+#: simulated margin after the push before checking for rest in chunks, s
+_CHUNK = 1.0
+
+SPACE = PolicySpace(
+    names=("angle", "distance", "duration"),
+    units=("rad", "m", "s"),
+    low=np.array([-0.464, 0.112, 0.5]),
+    high=np.array([0.464, 0.35, 5.0]),
+)
+THETA_0 = (SPACE.low + SPACE.high) / 2
+VERSION = "slide-1: mujoco 4.0.1, panda DH arm + spline IK servos, dt 1 ms, planar puck"
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Numerical settings of the simulation; the defaults are the task. Tests vary them."""
+
+    timestep: float = 0.001  #: s
+    integrator: str = "implicitfast"
+    #: multiplies the servo gains (test hook to force an unstable simulation)
+    gain_scale: float = 1.0
+
+
+def scene_xml(radius: float, friction: float, options: SimOptions = SimOptions()) -> str:
+    """MJCF of the slide scene for a puck of `radius` (m) on a table of friction `friction`."""
+    ox, oy = TABLE_ORIGIN
+    actuators = panda.actuator_xml()
+    if options.gain_scale != 1.0:
+        for kp in set(panda.KP) | set(panda.KV):
+            for attr in ("kp", "kv"):
+                actuators = actuators.replace(
+                    f'{attr}="{kp}"', f'{attr}="{kp * options.gain_scale}"'
+                )
+    mu = f"{friction:.8g} {friction:.8g} 0.005 0.0001 0.0001"
+    tp = f"{TOOL_PUCK_FRICTION} {TOOL_PUCK_FRICTION} 0.005 0.0001 0.0001"
+    return f"""
+<mujoco model="slide">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{options.timestep}" integrator="{options.integrator}" cone="elliptic"
+          gravity="0 0 -9.81"/>
+  <size memory="4M"/>
+  <worldbody>
+    <light pos="0.4 0 2" dir="0 0 -1"/>
+    <geom name="table" type="plane" size="3 3 0.01" contype="0" conaffinity="0"
+          rgba="0.55 0.45 0.35 1"/>
+    {panda.arm_xml(TOOL)}
+    <body name="puck" pos="{ox} {oy} 0">
+      <joint name="puck_x" type="slide" axis="1 0 0"/>
+      <joint name="puck_y" type="slide" axis="0 1 0"/>
+      <joint name="puck_z" type="slide" axis="0 0 1"/>
+      <joint name="puck_yaw" type="hinge" axis="0 0 1"/>
+      <geom name="puck" type="cylinder" size="{radius:.8g} {PUCK_HALF_HEIGHT}"
+            density="{PUCK_DENSITY}" contype="0" conaffinity="0" rgba="0.8 0.1 0.1 1"/>
+    </body>
+  </worldbody>
+  <contact>
+    <pair geom1="puck" geom2="table" condim="3" friction="{mu}"/>
+    <pair geom1="{panda.TOOL_GEOM}" geom2="puck" condim="3" friction="{tp}"
+          solref="{TOOL_PUCK_SOLREF[0]} {TOOL_PUCK_SOLREF[1]}"/>
+  </contact>
+  <actuator>{actuators}</actuator>
+</mujoco>
+"""
+
+
+@dataclass
+class PushResult:
+    """Raw outcome of one simulated push (table-plane metres, seconds)."""
+
+    states: np.ndarray  #: puck centre, T x 2
+    times: np.ndarray  #: T
+    sim_steps: int
+    tracking_error: float  #: max |q - q_ref| during the push, rad
+    tool_line_error: float  #: max distance of the executed tool tip from the line, m
+    path_error: float  #: max distance of the planned (splined) tool tip from the line, m
+    max_speed_ratio: float  #: max |qdot_ref| / vendor velocity limit
+    contact: bool  #: whether the puck moved at all (> 1 mm)
+
+
+class PuckSlide:
+    """One compiled slide scene (fixed radius and friction) that executes linear tool pushes."""
+
+    def __init__(self, radius: float, friction: float, options: SimOptions = SimOptions()) -> None:
+        self.radius = float(radius)
+        self.friction = float(friction)
+        self.options = options
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(radius, friction, options))
+        self.data = mujoco.MjData(self.model)
+        self.kin = panda.ArmKinematics(self.model)
+        self.layout = sim.StateLayout.of(self.model)
+        jid = {
+            n: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)
+            for n in ("puck_x", "puck_y", "puck_z", "puck_yaw")
+        }
+        self.puck_qpos = np.array([self.model.jnt_qposadr[jid[n]] for n in jid])
+        self.puck_dof = np.array([self.model.jnt_dofadr[jid[n]] for n in jid])
+        self.dt = self.model.opt.timestep
+        # equilibrium height of the puck centre on the table (contact penetration included)
+        self._puck_z = PUCK_HALF_HEIGHT
+
+    def _world(self, p: np.ndarray) -> np.ndarray:
+        return np.array([TABLE_ORIGIN[0] + p[0], TABLE_ORIGIN[1] + p[1], TOOL_TIP_HEIGHT])
+
+    def plan(self, p0: np.ndarray, angle: float, distance: float) -> tuple[CubicSpline, float]:
+        """Spline q(s), s in [0, 1], tracing the tool line; returns it and its max error (m)."""
+        u = np.array([np.cos(angle), np.sin(angle)])
+        knots = np.linspace(0.0, 1.0, IK_KNOTS)
+        qs = np.empty((IK_KNOTS, 7))
+        q = panda.Q_READY
+        for i, s in enumerate(knots):
+            q = self.kin.solve(self._world(p0 + s * distance * u), q)
+            qs[i] = q
+        spline = CubicSpline(knots, qs, axis=0)
+        dense = np.linspace(0.0, 1.0, 4 * (IK_KNOTS - 1) + 1)
+        err = max(
+            np.linalg.norm(self.kin.forward(spline(s))[0] - self._world(p0 + s * distance * u))
+            for s in dense
+        )
+        return spline, float(err)
+
+    def push(self, p0: np.ndarray, angle: float, distance: float, duration: float) -> PushResult:
+        """Strike: tool tip from p0 (table-plane m) along `angle` (rad) by `distance` (m) in
+        `duration` (s), then hold; simulate until the puck rests."""
+        spline, path_error = self.plan(p0, angle, distance)
+        if path_error > PATH_TOLERANCE:
+            raise SimulationError(
+                f"the splined tool path deviates {path_error * 1e3:.2f} mm from the line "
+                f"(tolerance {PATH_TOLERANCE * 1e3:.1f} mm) for angle {angle} rad, "
+                f"distance {distance} m"
+            )
+        dspline = spline.derivative()
+        dt = self.dt
+        n_push = int(np.ceil(duration / dt))
+        n_first = n_push + int(round(_CHUNK / dt))
+        # the control of step k acts over [k dt, (k+1) dt]: aim at the reference at (k+1) dt
+        t_ref = dt * np.arange(1, n_first + 1)
+        s_ref = np.minimum(t_ref / duration, 1.0)
+        q_ref = spline(s_ref)
+        qdot_ref = dspline(s_ref) / duration
+        qdot_ref[t_ref >= duration] = 0.0
+        control = np.hstack([q_ref, qdot_ref])
+        hold = np.concatenate([spline(1.0), np.zeros(7)])
+        max_speed_ratio = float(
+            np.max(np.abs(dspline(np.linspace(0, 1, 101))) / duration / panda.QDOT_MAX)
+        )
+
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self.kin.qadr] = spline(0.0)
+        d.qpos[self.puck_qpos] = [PUCK_START[0], PUCK_START[1], self._puck_z, 0.0]
+        d.ctrl[:] = control[0]
+        mujoco.mj_forward(m, d)
+        sim.clear_warnings(d)
+        sim.check_warnings(d, "slide initialisation")
+        state = sim.get_state(m, d)
+
+        lay = self.layout
+        px, py = lay.qpos(self.puck_qpos[0]), lay.qpos(self.puck_qpos[1])
+        vx, vy = lay.qvel(self.puck_dof[0]), lay.qvel(self.puck_dof[1])
+        chunks = [state[None, :]]
+        warm = None
+        ctrl = control
+        rest_index = None
+        t_end = duration + REST_CAP
+        while True:
+            states, warm = sim.native_rollout(
+                m, d, state, ctrl, initial_warmstart=warm, context="slide rollout"
+            )
+            chunks.append(states)
+            speed = np.hypot(states[:, vx], states[:, vy])
+            at_rest = (states[:, 0] >= duration - 1e-9) & (speed < REST_SPEED)
+            if np.any(at_rest):
+                rest_index = int(np.argmax(at_rest))
+                chunks[-1] = states[: rest_index + 1]
+                break
+            state = states[-1]
+            if state[0] > t_end:
+                raise SimulationError(
+                    f"the puck was still moving ({speed[-1]:.4f} m/s) {REST_CAP} s after the push "
+                    f"(radius {self.radius} m, friction {self.friction})"
+                )
+            ctrl = np.tile(hold, (int(round(_CHUNK / dt)), 1))
+        full = np.vstack(chunks)
+        steps = full.shape[0] - 1
+        # 100 Hz samples, always including the start and the final (rest) state
+        stride = max(1, int(round(1.0 / (SAMPLE_RATE * dt))))
+        idx = np.unique(np.append(np.arange(0, full.shape[0], stride), full.shape[0] - 1))
+        puck = np.column_stack([full[idx, px], full[idx, py]])
+
+        # tracking during the push: joint error against the reference, tool tip against the line
+        n_track = min(n_push, steps)
+        q_act = full[1 : n_track + 1][:, lay.qpos(self.kin.qadr)]
+        tracking = float(np.max(np.abs(q_act - q_ref[:n_track]))) if n_track else 0.0
+        u = np.array([np.cos(angle), np.sin(angle)])
+        line_err = 0.0
+        for k in range(0, n_track, stride):
+            tip = self.kin.forward(q_act[k])[0]
+            rel = tip[:2] - self._world(p0)[:2]
+            along = np.clip(rel @ u, 0.0, distance)
+            line_err = max(
+                line_err,
+                float(np.linalg.norm(np.append(rel - along * u, tip[2] - TOOL_TIP_HEIGHT))),
+            )
+        return PushResult(
+            states=puck,
+            times=full[idx, 0],
+            sim_steps=steps,
+            tracking_error=tracking,
+            tool_line_error=line_err,
+            path_error=path_error,
+            max_speed_ratio=max_speed_ratio,
+            contact=bool(np.linalg.norm(puck[-1] - puck[0]) > 1e-3),
+        )
+
+
+class SlideInstance(TaskInstance):
+    """One draw of `slide` or `slide-gc`: a compiled scene, a goal and a tool start rule."""
+
+    def __init__(
+        self,
+        task: _SlideBase,
+        seed: int,
+        tau: dict[str, float],
+        goal: np.ndarray,
+        scene: PuckSlide,
+    ) -> None:
+        self.task = task
+        self.seed = seed
+        self.tau = tau
+        self.goal = np.asarray(goal, dtype=float)
+        self.scene = scene
+
+    def rollout(self, theta: object) -> Rollout:
+        requested, clipped, was_clipped = self.task.space.check(theta)
+        angle, distance, duration = (float(v) for v in clipped)
+        start = time.perf_counter()
+        result = self.scene.push(self.task.tool_start(angle), angle, distance, duration)
+        wall = time.perf_counter() - start
+        error = result.states[-1] - self.goal
+        return Rollout(
+            theta=clipped,
+            requested_theta=requested,
+            clipped=was_clipped,
+            states=result.states,
+            times=result.times,
+            goal=self.goal.copy(),
+            error=error,
+            cost=float(np.linalg.norm(error)),
+            info={
+                "tau": dict(self.tau),
+                "sim_steps": result.sim_steps,
+                "wall_time_s": wall,
+                "tracking_error_rad": result.tracking_error,
+                "tool_line_error_m": result.tool_line_error,
+                "path_error_m": result.path_error,
+                "max_joint_speed_ratio": result.max_speed_ratio,
+                "puck_moved": result.contact,
+                "rest_time_s": float(result.times[-1]),
+            },
+        )
+
+    def __repr__(self) -> str:
+        return f"SlideInstance(task={self.task.name!r}, seed={self.seed}, tau={self.tau})"
+
+
+class _SlideBase(Task):
+    space = SPACE
+    theta_0 = THETA_0
+    state_dim = 2
+    version = VERSION
+
+    def __init__(self, options: SimOptions = SimOptions()) -> None:
+        self.options = options
+
+    def tool_start(self, angle: float) -> np.ndarray:
+        """Tool tip start in table-plane m for approach `angle` (rad)."""
+        raise NotImplementedError
+
+
+class SlideTask(_SlideBase):
+    """`slide`: fixed start and goal, hidden puck radius and table friction (Sec. 3.1.1)."""
+
+    name = "slide"
+    goal_conditioned = False
+
+    def tool_start(self, angle: float) -> np.ndarray:
+        return TOOL_START.copy()
+
+    def sample(self, seed: int) -> SlideInstance:
+        seed = check_seed(seed)
+        rng = np.random.default_rng(seed)
+        radius = float(rng.uniform(*SLIDE_RADIUS))
+        friction = float(rng.uniform(*SLIDE_FRICTION))
+        return self.instance(radius, friction, seed=seed)
+
+    def instance(self, radius: float, friction: float, *, seed: int = 0) -> SlideInstance:
+        """An instance with explicit hidden parameters (radius m, friction), for sweeps."""
+        tau = {"radius": float(radius), "friction": float(friction)}
+        scene = PuckSlide(radius, friction, self.options)
+        return SlideInstance(self, seed, tau, SLIDE_GOAL.copy(), scene)
+
+
+class SlideGoalTask(_SlideBase):
+    """`slide-gc`: fixed puck, hidden goal; theta's angle is the approach angle (Sec. 3.1.2)."""
+
+    name = "slide-gc"
+    goal_conditioned = True
+
+    def tool_start(self, angle: float) -> np.ndarray:
+        # behind the puck along the approach angle, so the tool moves through the puck centre
+        return PUCK_START - GC_APPROACH * np.array([np.cos(angle), np.sin(angle)])
+
+    def sample(self, seed: int) -> SlideInstance:
+        seed = check_seed(seed)
+        rng = np.random.default_rng(seed)
+        goal = rng.uniform(GC_GOAL_LOW, GC_GOAL_HIGH)
+        return self.instance(goal, seed=seed)
+
+    def instance(self, goal: np.ndarray, *, seed: int = 0) -> SlideInstance:
+        """An instance with an explicit goal (table-plane m)."""
+        goal = np.asarray(goal, dtype=float).reshape(2)
+        tau = {"goal_x": float(goal[0]), "goal_y": float(goal[1])}
+        if not hasattr(self, "_scene"):
+            self._scene = PuckSlide(GC_RADIUS, GC_FRICTION, self.options)
+        return SlideInstance(self, seed, tau, goal, self._scene)
