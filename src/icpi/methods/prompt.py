@@ -18,12 +18,14 @@ Each value is printed with 3 decimals (``f"{x:.3f}"``), negative zero as ``0.000
 
 Reply rules (`parse_reply`), for a policy of dimension d. Only the first line counts. The
 line is stripped; the Unicode minus U+2212 is read as ``-``. It is split on whitespace and
-its first d fields must each be a plain decimal number (``[+-]`` digits, optional fraction,
-optional exponent: ``-0.004``, ``+1``, ``.5``, ``2.``, ``1e-3``) whose value is finite. Any
-fields after the first d are ignored and reported as trailing text. Refused, with the reason:
-an empty line, fewer than d fields, a field that is not such a number (``abc``, ``--1``,
-``0.1.2``, ``nan``, ``inf``, ``0.004,-0.011,-0.060`` -- commas are not the prompt's separator
-and would be ambiguous with decimal commas), and a number that overflows (``1e999``).
+its first d fields must each be a plain decimal number in ASCII digits (optional sign, digits,
+optional fraction, optional exponent: ``-0.004``, ``+1``, ``.5``, ``2.``, ``1e-3``) whose value
+is finite. Fields after the first d are ignored and reported as trailing text. Refused, with
+the reason: an empty line, fewer than d fields, a field that is not such a number (``abc``,
+``--1``, ``0.1.2``, ``nan``, ``inf``, ``0x1f``, ``0.1;``, ``0.004,-0.011,-0.060`` -- commas
+are not the prompt's separator and would be ambiguous with decimal commas), and a number that
+overflows (``1e999``). A finite value beyond the bounds is accepted here and clipped by the
+method.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ INSTRUCTION = (
     "by spaces."
 )
 
-_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _MINUS_SIGNS = {"\u2212": "-"}
 
 

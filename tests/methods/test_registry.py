@@ -1,0 +1,59 @@
+"""The method registry: names, construction, refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from method_fakes import LinearTask, ScriptedModel, linear_task_dataset, make_dataset
+
+import icpi.methods as methods
+from icpi.data.dataset import DatasetError
+from icpi.methods.base import Method, MethodError
+
+PAPER_NAMES = ["icpi", "random-shooting", "bayes-opt", "knn-5", "lin-knn-20"]
+
+
+def test_names_are_the_papers_methods():
+    assert methods.names() == PAPER_NAMES
+
+
+@pytest.mark.parametrize("name", PAPER_NAMES)
+def test_every_method_builds_and_proposes_inside_the_bounds(name):
+    task = LinearTask()
+    inst = task.sample(2)
+    history = [inst.rollout(task.theta_0)]
+    method = methods.make(name, task, linear_task_dataset(), ScriptedModel(["0.1 0.1 0.1"]))
+    assert isinstance(method, Method) and method.name == name
+    assert method.uses_llm == methods.uses_llm(name)
+    theta = method.propose(task, history, seed=0).theta
+    assert theta.shape == (3,)
+    assert np.all(theta >= task.theta_min) and np.all(theta <= task.theta_max)
+
+
+def test_an_unknown_name_lists_the_known_ones():
+    with pytest.raises(MethodError, match="unknown method 'icsi'.*icpi, random-shooting"):
+        methods.make("icsi", LinearTask())
+
+
+@pytest.mark.parametrize("name", ["icpi", "knn-5", "lin-knn-20"])
+def test_dataset_methods_refuse_another_tasks_dataset(name):
+    d = linear_task_dataset()
+    with pytest.raises(MethodError, match="dataset is for task 'slide'"):
+        methods.make(
+            name,
+            LinearTask(),
+            make_dataset(d.theta, d.error, d.delta, task="slide"),
+            ScriptedModel(["0 0 0"]),
+        )
+
+
+def test_without_a_dataset_the_shipped_one_is_looked_up():
+    # the fake task ships none: the data layer's error names the missing file
+    with pytest.raises(DatasetError, match="linear-fake"):
+        methods.make("knn-5", LinearTask())
+
+
+def test_methods_without_a_dataset_need_none():
+    assert not methods.needs_dataset("random-shooting")
+    assert not methods.needs_dataset("bayes-opt")
+    methods.make("bayes-opt", LinearTask())
