@@ -1,0 +1,212 @@
+"""Fake tasks, methods and datasets for testing the runner, reports, CLI and gym wrapper."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from icpi.data.dataset import ImprovementDataset
+from icpi.methods.base import Method, Proposal, best_so_far, episode_rng
+from icpi.tasks.base import (
+    PolicySpace,
+    Rollout,
+    SimulationError,
+    Task,
+    TaskInstance,
+    check_seed,
+)
+
+
+class FakeInstance(TaskInstance):
+    """Goal g = (a, -a) hidden in tau; the 'puck' stops at theta; cost = |theta - g|.
+
+    The policy theta = theta_max (both parameters at their upper bound) makes the simulation
+    'unstable'.
+    """
+
+    def __init__(self, task: FakeTask, seed: int) -> None:
+        self.task = task
+        self.seed = check_seed(seed)
+        rng = np.random.default_rng(seed)
+        a = float(rng.uniform(0.2, 0.8))
+        self.tau = {"a": a}
+        self.goal = np.array([a, -a])
+
+    def rollout(self, theta: object) -> Rollout:
+        requested, executed, clipped = self.task.space.check(theta)
+        if np.all(executed == self.task.space.high):
+            raise SimulationError(f"puck left the table at theta={executed.tolist()}")
+        times = np.linspace(0.0, 1.0, 5)
+        states = np.outer(times, executed)
+        error = states[-1] - self.goal
+        return Rollout(
+            theta=executed,
+            requested_theta=requested,
+            clipped=clipped,
+            states=states,
+            times=times,
+            goal=self.goal.copy(),
+            error=error,
+            cost=float(np.linalg.norm(error)),
+        )
+
+
+class FakeTask(Task):
+    name = "fake"
+    goal_conditioned = True
+    space = PolicySpace(
+        names=("x", "y"), units=("m", "m"), low=np.array([0.0, -1.0]), high=np.array([1.0, 1.0])
+    )
+    theta_0 = np.array([0.5, 0.0])
+    version = "fake-1"
+
+    def sample(self, seed: int) -> FakeInstance:
+        return FakeInstance(self, seed)
+
+
+class HalfwayMethod(Method):
+    """Deterministic: from the best rollout, step half its error back (converges)."""
+
+    name = "halfway"
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        best = best_so_far(history)
+        return Proposal(theta=best.theta - 0.5 * best.error)
+
+
+class NoisyMethod(Method):
+    """Random: best theta plus noise from episode_rng (tests resume determinism)."""
+
+    name = "noisy"
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        best = best_so_far(history)
+        rng = episode_rng(seed, history)
+        return Proposal(theta=best.theta + rng.normal(0.0, 0.2, size=task.space.dim))
+
+
+class FakeLLMMethod(Method):
+    """Pretends to query a model: records a prompt and a reply; sometimes clips."""
+
+    name = "fake-llm"
+    uses_llm = True
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        best = best_so_far(history)
+        delta = -0.8 * best.error + (np.array([0.6, 0.0]) if len(history) == 2 else 0.0)
+        prompt = f"theta: {best.theta.round(3).tolist()} error: {best.error.round(3).tolist()}"
+        return Proposal(
+            theta=best.theta + delta,
+            info={"prompt": prompt, "reply": str(delta.round(3).tolist()), "attempts": 1},
+        )
+
+
+class CrashAtMethod(Method):
+    """Proposes a policy that makes the simulation fail at its `at`-th proposal."""
+
+    name = "crash"
+
+    def __init__(self, at: int = 2) -> None:
+        self.at = at
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        best = best_so_far(history)
+        if len(history) == self.at:
+            return Proposal(theta=np.array([5.0, 5.0]))
+        return Proposal(theta=best.theta - 0.5 * best.error)
+
+
+class InterruptAfter(Method):
+    """Wraps a method and raises KeyboardInterrupt once `budget.left` proposals are used."""
+
+    def __init__(self, inner: Method, budget: dict) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.uses_llm = inner.uses_llm
+        self.budget = budget
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        if self.budget["left"] <= 0:
+            raise KeyboardInterrupt
+        self.budget["left"] -= 1
+        return self.inner.propose(task, history, seed)
+
+
+class CountingMethod(Method):
+    """Wraps a method and counts its proposals (to prove resume does not re-ask)."""
+
+    def __init__(self, inner: Method, counter: dict) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.uses_llm = inner.uses_llm
+        self.counter = counter
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        self.counter["n"] = self.counter.get("n", 0) + 1
+        return self.inner.propose(task, history, seed)
+
+
+FAKE_METHODS = {"halfway": HalfwayMethod, "noisy": NoisyMethod, "fake-llm": FakeLLMMethod}
+
+
+def fake_dataset(task: Task, seeds: Sequence[int] = (100, 101)) -> ImprovementDataset:
+    """A small dataset of the fake task built from instances `seeds`."""
+    rows = []
+    for seed in seeds:
+        instance = task.sample(seed)
+        for theta in ([0.3, 0.1], [0.6, -0.2]):
+            r = instance.rollout(theta)
+            star = instance.goal
+            rows.append((r.theta, r.error, star - r.theta, star, r.cost, instance.goal, seed, r))
+    return ImprovementDataset(
+        task=task.name,
+        task_version=task.version,
+        theta=np.array([r[0] for r in rows]),
+        error=np.array([r[1] for r in rows]),
+        delta=np.array([r[2] for r in rows]),
+        theta_star=np.array([r[3] for r in rows]),
+        cost=np.array([r[4] for r in rows]),
+        goal=np.array([r[5] for r in rows]),
+        instance_seed=np.array([r[6] for r in rows]),
+        states=[r[7].states for r in rows],
+    )
+
+
+def fake_method_registry(task: Task, dataset: object = None, model: object = None) -> dict:
+    return {name: cls() for name, cls in FAKE_METHODS.items()}
+
+
+def install_fake_registries(monkeypatch) -> None:
+    """Register the fake task as "fake" and "fake-gc" and fake methods and model factories."""
+    import icpi.llm
+    import icpi.methods
+    import icpi.tasks
+    from icpi.methods.base import MethodError
+
+    class FakeGoalTask(FakeTask):
+        name = "fake-gc"
+
+    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake", FakeTask)
+    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake-gc", FakeGoalTask)
+
+    def make(name, task, dataset=None, model=None):
+        if name not in FAKE_METHODS:
+            raise MethodError(f"unknown method {name!r}")
+        return FAKE_METHODS[name]()
+
+    monkeypatch.setattr(icpi.methods, "make", make, raising=False)
+    monkeypatch.setattr(icpi.methods, "names", lambda: list(FAKE_METHODS), raising=False)
+
+    class EchoModel:
+        name = "fake-model"
+
+        def complete(self, prompt, stop=("\n",), max_tokens=48, *, temperature=0.0, seed=0):
+            return "0, 0"
+
+    def make_model(spec):
+        if spec not in ("embedded", "fake"):
+            raise ValueError(f"unknown model spec {spec!r}")
+        return EchoModel()
+
+    monkeypatch.setattr(icpi.llm, "make_model", make_model, raising=False)

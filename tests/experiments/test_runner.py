@@ -1,0 +1,252 @@
+"""The runner against interruption, truncation, mismatched folders and leaked seeds."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from experiment_fakes import (
+    CountingMethod,
+    CrashAtMethod,
+    FakeLLMMethod,
+    FakeTask,
+    HalfwayMethod,
+    InterruptAfter,
+    NoisyMethod,
+    fake_dataset,
+)
+
+from icpi.experiments.runner import (
+    ResumeError,
+    RunnerError,
+    TaskPlan,
+    run_benchmark,
+)
+from icpi.experiments.store import (
+    RECORD_FIELDS,
+    StoreError,
+    TruncatedLineWarning,
+    read_results,
+)
+
+INSTANCES = [0, 1, 2]
+K = 6
+#: fields that legitimately differ between two runs of the same benchmark
+TIMING = ("propose_s", "rollout_s", "time")
+
+
+def plans(methods=None, dataset=None):
+    task = FakeTask()
+    methods = methods or {
+        "halfway": HalfwayMethod(),
+        "noisy": NoisyMethod(),
+        "fake-llm": FakeLLMMethod(),
+    }
+    return [TaskPlan(task=task, methods=methods, dataset=dataset)]
+
+
+def strip(records):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in records]
+
+
+def lines(path):
+    return path.read_text().splitlines()
+
+
+@pytest.fixture
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference")
+    path = run_benchmark(plans(), instances=INSTANCES, iterations=K, out=out, model="fake")
+    return read_results(path)
+
+
+def test_records_hold_every_field_and_the_same_start(reference):
+    assert len(reference) == 3 * len(INSTANCES) * (K + 1)
+    for record in reference:
+        assert tuple(record) == RECORD_FIELDS
+    starts = [r for r in reference if r["iteration"] == 0]
+    assert {tuple(r["theta"]) for r in starts} == {tuple(FakeTask.theta_0)}
+    assert all(r["proposal"] is None for r in starts)
+    llm = [r for r in reference if r["method"] == "fake-llm" and r["iteration"] > 0]
+    assert all(r["model"] == "fake" and "prompt" in r["proposal"] for r in llm)
+    assert all(r["model"] is None for r in reference if r["method"] != "fake-llm")
+
+
+def test_best_cost_is_the_running_minimum(reference):
+    for method in ("halfway", "noisy", "fake-llm"):
+        for seed in INSTANCES:
+            recs = [r for r in reference if r["method"] == method and r["instance"] == seed]
+            costs = [r["cost"] for r in recs]
+            assert [r["best_cost"] for r in recs] == list(np.minimum.accumulate(costs))
+            best = recs[-1]["best_iteration"]
+            assert costs[best] == recs[-1]["best_cost"]
+
+
+def test_clipped_proposals_are_recorded(reference):
+    # FakeLLMMethod overshoots at its second proposal; theta must be inside the bounds
+    clipped = [r for r in reference if r["clipped"]]
+    assert clipped
+    for r in clipped:
+        assert r["theta"] != r["requested_theta"]
+        assert np.all(np.array(r["theta"]) <= FakeTask.space.high)
+
+
+@pytest.mark.parametrize("budget", [0, 1, 4, 7, 13])
+def test_interrupted_run_resumes_to_identical_records(tmp_path, reference, budget):
+    counter: dict = {}
+    left = {"left": budget}
+    methods = {
+        "halfway": HalfwayMethod(),
+        "noisy": InterruptAfter(NoisyMethod(), left),
+        "fake-llm": CountingMethod(FakeLLMMethod(), counter),
+    }
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(plans(methods), instances=INSTANCES, iterations=K, out=tmp_path,
+                      model="fake")  # fmt: skip
+    before = read_results(tmp_path)
+    assert 0 < len(before) < len(reference)
+    asked_before = counter.get("n", 0)
+
+    counter_after: dict = {}
+    methods = {
+        "halfway": HalfwayMethod(),
+        "noisy": NoisyMethod(),
+        "fake-llm": CountingMethod(FakeLLMMethod(), counter_after),
+    }
+    run_benchmark(plans(methods), instances=INSTANCES, iterations=K, out=tmp_path, model="fake")
+    after = read_results(tmp_path)
+    # nothing lost, nothing duplicated, and the records are those of an uninterrupted run
+    assert after[: len(before)] == before
+    key = lambda r: (r["task"], r["method"], r["instance"], r["iteration"])  # noqa: E731
+    assert len({key(r) for r in after}) == len(after)
+    assert sorted(strip(after), key=key) == sorted(strip(reference), key=key)
+    # no proposal of the LLM method is asked for twice
+    assert asked_before + counter_after.get("n", 0) == len(INSTANCES) * K
+
+
+def test_running_a_finished_folder_again_changes_nothing(tmp_path):
+    run_benchmark(plans(), instances=INSTANCES, iterations=K, out=tmp_path, model="fake")
+    before = (tmp_path / "results.jsonl").read_bytes()
+    counter: dict = {}
+    methods = {"halfway": HalfwayMethod(), "noisy": NoisyMethod(),
+               "fake-llm": CountingMethod(FakeLLMMethod(), counter)}  # fmt: skip
+    run_benchmark(plans(methods), instances=INSTANCES, iterations=K, out=tmp_path, model="fake")
+    assert (tmp_path / "results.jsonl").read_bytes() == before
+    assert counter == {}
+
+
+def test_truncated_last_line_is_dropped_with_a_warning_and_redone(tmp_path, reference):
+    left = {"left": 5}
+    methods = {"halfway": HalfwayMethod(), "noisy": InterruptAfter(NoisyMethod(), left),
+               "fake-llm": FakeLLMMethod()}  # fmt: skip
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(plans(methods), instances=INSTANCES, iterations=K, out=tmp_path,
+                      model="fake")  # fmt: skip
+    path = tmp_path / "results.jsonl"
+    complete = lines(path)
+    # simulate a kill in the middle of writing the next record
+    path.write_text("\n".join(complete) + "\n" + complete[-1][: len(complete[-1]) // 2])
+    with pytest.warns(TruncatedLineWarning, match="cut off"):
+        assert len(read_results(path)) == len(complete)
+    with pytest.warns(TruncatedLineWarning):
+        run_benchmark(plans(), instances=INSTANCES, iterations=K, out=tmp_path, model="fake")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        after = read_results(path)
+    assert all(json.loads(line) for line in lines(path))
+    assert sorted(map(json.dumps, strip(after))) == sorted(map(json.dumps, strip(reference)))
+
+
+def test_a_corrupted_line_in_the_middle_is_refused(tmp_path):
+    run_benchmark(plans(), instances=[0], iterations=2, out=tmp_path, model="fake")
+    path = tmp_path / "results.jsonl"
+    content = lines(path)
+    content[1] = content[1][:10]
+    path.write_text("\n".join(content) + "\n")
+    with pytest.raises(StoreError, match="line 2"):
+        read_results(path)
+
+
+def test_duplicated_records_are_refused(tmp_path):
+    path = run_benchmark(plans(), instances=[0], iterations=2, out=tmp_path, model="fake")
+    content = lines(path)
+    path.write_text("\n".join(content + content[-1:]) + "\n")
+    with pytest.raises(StoreError, match="duplicated"):
+        run_benchmark(plans(), instances=[0], iterations=2, out=tmp_path, model="fake")
+
+
+def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
+    run_benchmark(plans(), instances=[0, 1], iterations=2, out=tmp_path, model="fake")
+    with pytest.raises(RunnerError) as err:
+        run_benchmark(plans(), instances=[0, 1, 2], iterations=3, out=tmp_path, model="fake")
+    message = str(err.value)
+    assert "instances" in message and "iterations" in message
+    assert "model" not in message.split("(")[0]
+    with pytest.raises(RunnerError, match="model"):
+        run_benchmark(plans(), instances=[0, 1], iterations=2, out=tmp_path, model="other")
+
+
+def test_resume_fails_loudly_when_the_simulation_no_longer_reproduces(tmp_path):
+    left = {"left": 2}
+    methods = {"noisy": InterruptAfter(NoisyMethod(), left)}
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(plans(methods), instances=[0], iterations=K, out=tmp_path)
+    path = tmp_path / "results.jsonl"
+    records = [json.loads(line) for line in lines(path)]
+    records[-1]["cost"] += 1e-12
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    with pytest.raises(ResumeError, match="iteration 2"):
+        run_benchmark(plans({"noisy": NoisyMethod()}), instances=[0], iterations=K, out=tmp_path)
+
+
+def test_training_seeds_are_refused_as_evaluation_instances(tmp_path):
+    dataset = fake_dataset(FakeTask(), seeds=(1, 7))
+    with pytest.raises(RunnerError, match=r"evaluation seeds 1 of task 'fake'.*starting at 8"):
+        run_benchmark(plans(dataset=dataset), instances=[0, 1, 2], iterations=2, out=tmp_path)
+    assert not (tmp_path / "results.jsonl").exists()
+    run_benchmark(plans(dataset=dataset), instances=[8, 9], iterations=2, out=tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("instances", "iterations", "match"),
+    [([], 3, "at least one"), ([0, 0], 3, "distinct"), ([-1], 3, "non-negative"),
+     ([0], 0, ">= 1"), ([0], 2.5, "integer")],
+)  # fmt: skip
+def test_bad_requests_are_refused(tmp_path, instances, iterations, match):
+    with pytest.raises(RunnerError, match=match):
+        run_benchmark(plans(), instances=instances, iterations=iterations, out=tmp_path)
+
+
+def test_a_failed_rollout_is_recorded_and_ends_the_episode(tmp_path):
+    methods = {"crash": CrashAtMethod(at=3), "halfway": HalfwayMethod()}
+    path = run_benchmark(plans(methods), instances=[0, 1], iterations=K, out=tmp_path)
+    records = read_results(path)
+    crash = [r for r in records if r["method"] == "crash" and r["instance"] == 0]
+    assert [r["iteration"] for r in crash] == [0, 1, 2, 3]
+    last = crash[-1]
+    assert last["failed"] and last["cost"] is None and last["error"] is None
+    assert "SimulationError" in last["failure"]
+    assert last["best_cost"] == crash[-2]["best_cost"]
+    assert last["theta"] == [1.0, 1.0] and last["requested_theta"] == [5.0, 5.0]
+    assert last["clipped"]
+    halfway = [r for r in records if r["method"] == "halfway"]
+    assert len(halfway) == 2 * (K + 1) and not any(r["failed"] for r in halfway)
+    # a failed episode is finished: running again adds nothing
+    before = path.read_bytes()
+    run_benchmark(plans(methods), instances=[0, 1], iterations=K, out=tmp_path)
+    assert path.read_bytes() == before
+
+
+def test_config_records_what_was_run(tmp_path):
+    dataset = fake_dataset(FakeTask())
+    run_benchmark(plans(dataset=dataset), instances=[0, 1], iterations=2, out=tmp_path,
+                  model="fake")  # fmt: skip
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["tasks"] == ["fake"]
+    assert config["task_versions"] == {"fake": "fake-1"}
+    assert config["methods"] == ["halfway", "noisy", "fake-llm"]
+    assert config["instances"] == [0, 1] and config["iterations"] == 2
+    assert config["model"] == "fake" and config["icpi_version"]
+    assert config["datasets"]["fake"]["training_instances"] == 2
