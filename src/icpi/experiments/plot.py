@@ -1,0 +1,74 @@
+"""Convergence plots in the style of the paper's Fig. 3: best cost so far vs iteration.
+
+One subplot per task; per method a line at the mean over instances of the best cost after
+iterations 0..K, and a band of +- one *standard error of the mean* (sample std, ddof = 1,
+over sqrt(n); no band when n = 1). The band shows how well the mean is known, which is what
+comparing methods needs; Table 1's "(std)" is the spread of the instances themselves.
+Complete episodes and failed ones (held at their last best after the failure) are used;
+incomplete episodes are left out, and n is given in the legend.
+
+Drawn with matplotlib's Agg canvas directly (no pyplot, no display, no global backend).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from icpi.experiments.report import Summary, display_name
+
+
+def convergence_curves(
+    summary: Summary, task: str, row: tuple[str, str | None]
+) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """(mean, standard error, n) of the best-so-far curve of one method on one task."""
+    curves = [
+        c
+        for e in summary.episodes
+        if e.task == task and (e.method, e.model) == row
+        for c in [e.curve(summary.iterations)]
+        if c is not None
+    ]
+    if not curves:
+        return None
+    stacked = np.vstack(curves)
+    n = len(curves)
+    mean = np.nanmean(stacked, axis=0)
+    if n > 1:
+        sem = np.nanstd(stacked, axis=0, ddof=1) / np.sqrt(n)
+    else:
+        sem = np.zeros_like(mean)
+    return mean, sem, n
+
+
+def convergence_plot(summary: Summary, path: str | Path) -> Path:
+    """Save the convergence plot of every task of `summary` as a PNG at `path`."""
+    path = Path(path)
+    tasks = summary.tasks
+    fig = Figure(figsize=(4.2 * max(len(tasks), 1), 3.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, max(len(tasks), 1), squeeze=False)[0]
+    iterations = np.arange(summary.iterations + 1)
+    for ax, task in zip(axes, tasks, strict=False):
+        for row in summary.rows:
+            stats = convergence_curves(summary, task, row)
+            if stats is None:
+                continue
+            mean, sem, n = stats
+            (line,) = ax.plot(iterations, mean, label=f"{display_name(*row)} (n={n})")
+            ax.fill_between(
+                iterations, mean - sem, mean + sem, color=line.get_color(), alpha=0.2, lw=0
+            )
+        ax.set_title(task)
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("best cost so far")
+        ax.set_xlim(0, summary.iterations)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.suptitle("Best cost so far: mean over instances, band = +- 1 standard error")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    return path
