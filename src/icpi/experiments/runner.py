@@ -314,6 +314,7 @@ class _Episode:
             "failed": failure is not None,
             "failure": failure,
             "proposal": info,
+            "rollout_info": dict(rollout.info) if rollout is not None else None,
             "propose_s": propose_s,
             "rollout_s": rollout_s,
             "time": utc_now(),

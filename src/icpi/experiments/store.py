@@ -37,13 +37,17 @@ field                type             meaning
 ``proposal``         object | null    ``Proposal.info`` of the method (LLM ``prompt``,
                                       ``reply``/``replies``, ``attempts``, ``fallback``...);
                                       null at iteration 0 and for methods that record nothing
+``rollout_info``     object | null    the task's ``Rollout.info`` (diagnostics such as
+                                      simulation steps); null on failure
 ``propose_s``        float            wall time of the proposal (s); 0 at iteration 0
 ``rollout_s``        float            wall time of the rollout (s)
 ``time``             str              UTC ISO 8601 time the record was written
 ===================  ===============  ======================================================
 
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
-that was written, bit for bit (resume relies on this). NaN and infinity are never written.
+that was written, bit for bit (resume relies on this). The file is strict JSON: a
+non-finite float (only possible inside ``proposal`` or ``rollout_info``) is written as the
+string ``"nan"``, ``"inf"`` or ``"-inf"``.
 
 A last line without its newline, or one that is not valid JSON, is what a run killed
 mid-write leaves; :func:`read_results` drops it with a warning and :meth:`ResultWriter.open`
@@ -86,6 +90,7 @@ RECORD_FIELDS = (
     "failed",
     "failure",
     "proposal",
+    "rollout_info",
     "propose_s",
     "rollout_s",
     "time",
