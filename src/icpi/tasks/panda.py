@@ -59,16 +59,25 @@ TOOL_DOWN = np.array([0.0, 0.0, -1.0])
 
 JOINT_NAMES = tuple(f"panda_joint{i}" for i in range(1, 8))
 TOOL_GEOM = "tool"
-TOOL_SITE = "tool_tip"
+#: the tool's contact centre (IK target): on the tool axis, `Tool.contact_offset` above the tip
+TOOL_SITE = "tool_contact"
 
 
 @dataclass(frozen=True)
 class Tool:
-    """The cylindrical end effector, coaxial with the flange (pointing down at the table)."""
+    """The cylindrical end effector, coaxial with the flange (pointing down at the table).
+
+    Its contact geometry is a sphere of the tool's radius centred `contact_offset` above the tip:
+    at that height (the puck's mid-plane) its cross-section is the tool's circle, so a planar
+    puck sees the cylinder's contact geometry, without the degenerate line contact of two
+    parallel cylinders (whose contact point jumps between rims and tilts the normal; measured:
+    +-4 cm scatter in final puck position for 1 mm changes of the push).
+    """
 
     radius: float = 0.015  #: m
     length: float = 0.15  #: m, flange to tip
     mass: float = 0.4  #: kg
+    contact_offset: float = 0.006  #: m, tip to the centre of the contact sphere
 
 
 def _link_geom(pos_next: np.ndarray, mass: float, radius: float) -> str:
@@ -110,12 +119,16 @@ def arm_xml(tool: Tool, base_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)) 
         )
         bodies.append((open_tag, "</body>"))
     half = tool.length / 2
+    contact_z = tool.length - tool.contact_offset
     tool_body = (
         f'<body name="tool" pos="0 0 {FLANGE_D:.6f}" gravcomp="1">'
-        f'<geom name="{TOOL_GEOM}" type="cylinder" size="{tool.radius:.4f} {half:.4f}" '
+        f'<geom name="tool_visual" type="cylinder" size="{tool.radius:.4f} {half:.4f}" '
         f'pos="0 0 {half:.4f}" mass="{tool.mass:.4f}" contype="0" conaffinity="0" '
         f'rgba="0.2 0.3 0.8 1"/>'
-        f'<site name="{TOOL_SITE}" pos="0 0 {tool.length:.6f}" size="0.005"/>'
+        f'<geom name="{TOOL_GEOM}" type="sphere" size="{tool.radius:.4f}" '
+        f'pos="0 0 {contact_z:.6f}" mass="0" contype="0" conaffinity="0" group="3" '
+        f'rgba="0.2 0.3 0.8 0.3"/>'
+        f'<site name="{TOOL_SITE}" pos="0 0 {contact_z:.6f}" size="0.005"/>'
         "</body>"
     )
     inner = tool_body

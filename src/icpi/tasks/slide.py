@@ -77,13 +77,15 @@ SLIDE_GOAL = np.array([0.8, 0.0])
 #: tool-puck centre distance at the start of `slide-gc`, m (the same as in `slide`)
 GC_APPROACH = 0.1
 
-TOOL = panda.Tool(radius=0.015, length=0.35, mass=0.6)
-#: tool tip height above the table, m (the tool touches the puck's side, never the table)
-TOOL_TIP_HEIGHT = 0.004
+TOOL = panda.Tool(radius=0.015, length=0.35, mass=0.6, contact_offset=0.006)
 PUCK_HALF_HEIGHT = 0.01  #: m
+#: height of the tool's contact centre above the table (the puck's mid-plane), m; the tool's
+#: tip is `TOOL.contact_offset` lower, 4 mm above the table (it never touches the table)
+TOOL_TIP_HEIGHT = PUCK_HALF_HEIGHT
 PUCK_DENSITY = 1400.0  #: kg/m^3 (acetal)
 #: tool-puck Coulomb friction (steel on plastic)
 TOOL_PUCK_FRICTION = 0.2
+TOOL_PUCK_CONDIM = 1
 #: tool-puck contact: overdamped (time constant 5 ms, damping ratio 2), research notes Sec. 1
 TOOL_PUCK_SOLREF = (0.005, 2.0)
 
@@ -161,7 +163,7 @@ def scene_xml(radius: float, friction: float, options: SimOptions = SimOptions()
   </worldbody>
   <contact>
     <pair geom1="puck" geom2="table" condim="3" friction="{mu}"/>
-    <pair geom1="{panda.TOOL_GEOM}" geom2="puck" condim="3" friction="{tp}"
+    <pair geom1="{panda.TOOL_GEOM}" geom2="puck" condim="{TOOL_PUCK_CONDIM}" friction="{tp}"
           solref="{TOOL_PUCK_SOLREF[0]} {TOOL_PUCK_SOLREF[1]}"/>
   </contact>
   <actuator>{actuators}</actuator>

@@ -1,0 +1,185 @@
+"""Brute-force search for theta* = argmin_theta C_tau (paper Eq. 1), task-agnostic.
+
+Paper Sec. 4.4: the training data's labels Delta theta = theta* - theta need a solution theta*
+per training task, found for the simulated tasks by brute force. The same search decides
+whether a sampled instance is solvable (tests).
+
+Scheme:
+1. Coarse grid: `grid_points` evenly spaced values per parameter over the policy bounds
+   (endpoints included), every combination rolled out (grid_points ** dim rollouts).
+2. Refinement: projected Gauss-Newton on the rollout's error vector e = s_t - tau_g
+   (Sec. 4.2; cost = ||e||) in bound-normalised coordinates, with forward-difference
+   Jacobians (step `fd_step` of each parameter's range, dim rollouts) and a backtracking line
+   search, started from each of the `refine` best grid points in turn, at most
+   `max_rollouts_per_start` rollouts each. Gauss-Newton on e uses the direction of the miss,
+   which a derivative-free simplex on ||e|| spends many rollouts rediscovering (Nelder-Mead
+   was tried: it stalled at 2-3 cm on most slide instances with 240 rollouts), and scipy's
+   `least_squares` stalled at the duration bound (its trust region collapsed).
+3. Stop as soon as any rollout has cost < `tol` (task cost units, e.g. metres); otherwise
+   return the best rollout seen.
+
+A rollout that fails with SimulationError counts as a rollout with infinite cost (and is
+counted in `failures`); any other error propagates.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from icpi.tasks.base import Rollout, SimulationError, TaskInstance
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The best policy found for one instance and what it took."""
+
+    theta: np.ndarray
+    cost: float
+    n_rollouts: int
+    #: rollouts that raised SimulationError (scored as infinite cost)
+    failures: int = 0
+    #: whether `cost` < the requested tolerance
+    solved: bool = False
+    #: the rollout of `theta`
+    rollout: Rollout | None = None
+
+
+class _Solved(Exception):
+    """Raised inside the objective to stop the optimiser once the tolerance is met."""
+
+
+class _Evaluator:
+    def __init__(self, instance: TaskInstance, tol: float) -> None:
+        self.instance = instance
+        self.space = instance.task.space
+        self.tol = tol
+        self.n = 0
+        self.failures = 0
+        self.best_cost = np.inf
+        self.best_theta: np.ndarray | None = None
+        self.best_rollout: Rollout | None = None
+
+    def theta(self, x: np.ndarray) -> np.ndarray:
+        """Policy from bound-normalised coordinates x in [0, 1]^dim."""
+        return self.space.low + np.clip(x, 0.0, 1.0) * self.space.width
+
+    def rollout(self, x: np.ndarray) -> Rollout | None:
+        theta = self.theta(np.asarray(x, dtype=float))
+        self.n += 1
+        try:
+            result = self.instance.rollout(theta)
+        except SimulationError:
+            self.failures += 1
+            return None
+        if result.cost < self.best_cost:
+            self.best_cost = result.cost
+            self.best_theta = result.theta.copy()
+            self.best_rollout = result
+        if result.cost < self.tol:
+            raise _Solved
+        return result
+
+    def cost(self, x: np.ndarray) -> float:
+        result = self.rollout(x)
+        return np.inf if result is None else result.cost
+
+    def error(self, x: np.ndarray) -> np.ndarray:
+        result = self.rollout(x)
+        if result is None:
+            # a failed rollout inside the least-squares refinement: a large, finite residual
+            return np.full(self.instance.task.state_dim, 1e3)
+        return np.asarray(result.error, dtype=float).reshape(-1)
+
+
+def _gauss_newton(ev: _Evaluator, x0: np.ndarray, budget: int, fd_step: float) -> None:
+    """Projected Gauss-Newton on the error vector in [0, 1]^dim, within `budget` rollouts.
+
+    Forward-difference Jacobian (stepping inwards at a bound), minimum-norm least-squares step
+    (the slide tasks have more parameters than error components), bounds handled by freezing
+    the parameters the step would push out, backtracking line search (halving, 4 tries).
+    """
+    stop = ev.n + budget
+    dim = x0.size
+    x = np.asarray(x0, dtype=float).copy()
+    e = ev.error(x)
+    c = float(np.linalg.norm(e))
+    while ev.n + dim + 1 <= stop:
+        jac = np.empty((e.size, dim))
+        for i in range(dim):
+            h = fd_step if x[i] + fd_step <= 1.0 else -fd_step
+            xi = x.copy()
+            xi[i] += h
+            jac[:, i] = (ev.error(xi) - e) / h
+        free = np.ones(dim, dtype=bool)
+        step = np.zeros(dim)
+        for _ in range(dim):
+            step = np.zeros(dim)
+            step[free] = -np.linalg.lstsq(jac[:, free], e, rcond=None)[0]
+            out = ((x <= 0.0) & (step < 0.0)) | ((x >= 1.0) & (step > 0.0))
+            if not np.any(out):
+                break
+            free &= ~out
+            if not np.any(free):
+                return
+        # a trust cap: at most half the normalised range per iteration
+        big = np.max(np.abs(step))
+        if big > 0.5:
+            step *= 0.5 / big
+        t = 1.0
+        for _ in range(4):
+            if ev.n >= stop:
+                return
+            xn = np.clip(x + t * step, 0.0, 1.0)
+            en = ev.error(xn)
+            cn = float(np.linalg.norm(en))
+            if cn < c:
+                x, e, c = xn, en, cn
+                break
+            t *= 0.5
+        else:
+            return
+
+
+def brute_force(
+    instance: TaskInstance,
+    *,
+    grid_points: int = 4,
+    refine: int = 3,
+    tol: float = 0.005,
+    max_rollouts_per_start: int = 60,
+    fd_step: float = 0.01,
+) -> SearchResult:
+    """Search theta* for `instance`: coarse grid over the bounds, then Nelder-Mead refinement.
+
+    `tol` is in the task's cost units (metres for the slide tasks). See the module docstring.
+    """
+    if grid_points < 2:
+        raise ValueError(f"grid_points must be >= 2, got {grid_points}")
+    if refine < 0:
+        raise ValueError(f"refine must be >= 0, got {refine}")
+    ev = _Evaluator(instance, tol)
+    dim = instance.task.space.dim
+    axis = np.linspace(0.0, 1.0, grid_points)
+    scored: list[tuple[float, np.ndarray]] = []
+    try:
+        for point in itertools.product(axis, repeat=dim):
+            x = np.array(point)
+            scored.append((ev.cost(x), x))
+        scored.sort(key=lambda item: item[0])
+        for _, x0 in scored[:refine]:
+            _gauss_newton(ev, x0, max_rollouts_per_start, fd_step)
+    except _Solved:
+        pass
+    if ev.best_theta is None:
+        raise SimulationError(f"every one of {ev.n} rollouts failed on {instance!r}")
+    return SearchResult(
+        theta=ev.best_theta,
+        cost=float(ev.best_cost),
+        n_rollouts=ev.n,
+        failures=ev.failures,
+        solved=bool(ev.best_cost < tol),
+        rollout=ev.best_rollout,
+    )
