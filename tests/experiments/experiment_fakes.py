@@ -147,7 +147,20 @@ class CountingMethod(Method):
         return self.inner.propose(task, history, seed)
 
 
+class InterruptingMethod(Method):
+    """Stands for the user pressing Ctrl-C during its second proposal."""
+
+    name = "ctrl-c"
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        if len(history) >= 2:
+            raise KeyboardInterrupt
+        return HalfwayMethod().propose(task, history, seed)
+
+
 FAKE_METHODS = {"halfway": HalfwayMethod, "noisy": NoisyMethod, "fake-llm": FakeLLMMethod}
+#: made by the fake registry but not listed by names() (tests that use it list it)
+HIDDEN_METHODS = {"ctrl-c": InterruptingMethod}
 
 
 def fake_dataset(task: Task, seeds: Sequence[int] = (100, 101)) -> ImprovementDataset:
@@ -173,15 +186,12 @@ def fake_dataset(task: Task, seeds: Sequence[int] = (100, 101)) -> ImprovementDa
     )
 
 
-def fake_method_registry(task: Task, dataset: object = None, model: object = None) -> dict:
-    return {name: cls() for name, cls in FAKE_METHODS.items()}
-
-
 def install_fake_registries(monkeypatch) -> None:
     """Register the fake task as "fake" and "fake-gc" and fake methods and model factories."""
     import icpi.llm
     import icpi.methods
     import icpi.tasks
+    from icpi.llm.base import LLMError
     from icpi.methods.base import MethodError
 
     class FakeGoalTask(FakeTask):
@@ -191,6 +201,8 @@ def install_fake_registries(monkeypatch) -> None:
     monkeypatch.setitem(icpi.tasks._REGISTRY, "fake-gc", FakeGoalTask)
 
     def make(name, task, dataset=None, model=None):
+        if name in HIDDEN_METHODS:
+            return HIDDEN_METHODS[name]()
         if name not in FAKE_METHODS:
             raise MethodError(f"unknown method {name!r}")
         return FAKE_METHODS[name]()
@@ -206,7 +218,7 @@ def install_fake_registries(monkeypatch) -> None:
 
     def make_model(spec):
         if spec not in ("embedded", "fake"):
-            raise ValueError(f"unknown model spec {spec!r}")
+            raise LLMError(f"unknown model spec {spec!r}; accepted: 'embedded', 'fake'")
         return EchoModel()
 
     monkeypatch.setattr(icpi.llm, "make_model", make_model, raising=False)

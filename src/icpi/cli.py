@@ -1,0 +1,384 @@
+"""The `icpi` command line: tasks, benchmark, report, dataset build/show.
+
+    icpi tasks
+    icpi benchmark --preset quickstart
+    icpi benchmark --task slide --task slide-gc --instances 10 --iterations 20 \
+        --methods icpi,knn-5 --model openai:gpt-4o@https://api.openai.com/v1 --out runs/a
+    icpi benchmark --out runs/a          # resume an interrupted run with its own settings
+    icpi report runs/a
+    icpi dataset build --task slide
+    icpi dataset show --task slide
+
+Bad input (unknown task, method, preset or model; bad N or K; unreadable files) is reported
+as one message naming the value and what is accepted, with exit code 1 (2 for malformed
+options), never a traceback.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(
+    help="In-context policy improvement (CoRL 2025): tasks, benchmarks, reports, datasets.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+dataset_app = typer.Typer(
+    help="Build and inspect policy-improvement datasets.", no_args_is_help=True
+)
+app.add_typer(dataset_app, name="dataset")
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The exception types that mean bad input or a broken file, not a bug."""
+    from icpi.data.dataset import DatasetError
+    from icpi.experiments.presets import PresetError
+    from icpi.experiments.runner import ResumeError, RunnerError
+    from icpi.experiments.store import StoreError
+    from icpi.llm.base import LLMError
+    from icpi.methods.base import MethodError
+    from icpi.tasks.base import TaskError
+
+    return (
+        DatasetError,
+        PresetError,
+        ResumeError,
+        RunnerError,
+        StoreError,
+        LLMError,
+        MethodError,
+        TaskError,
+    )
+
+
+def fail(message: str, code: int = 1) -> typer.Exit:
+    err_console.print(f"[bold red]error:[/bold red] {message}", markup=True, highlight=False)
+    return typer.Exit(code)
+
+
+@contextmanager
+def user_errors() -> Iterator[None]:
+    """Turn the project's bad-input errors into one message and exit code 1."""
+    try:
+        yield
+    except _user_errors() as exc:
+        raise fail(str(exc)) from None
+
+
+def _split(values: list[str] | None) -> list[str] | None:
+    """`--methods a,b --methods c` -> [a, b, c]; None stays None."""
+    if values is None:
+        return None
+    return [v.strip() for value in values for v in value.split(",") if v.strip()]
+
+
+def _check_count(option: str, value: int | None, least: int) -> None:
+    if value is not None and value < least:
+        raise fail(f"{option} must be an integer >= {least}, got {value}")
+
+
+# ------------------------------------------------------------------------------------ tasks
+
+
+@app.command("tasks")
+def tasks_command() -> None:
+    """List the registered tasks with their policy bounds and units."""
+    with user_errors():
+        import icpi.tasks
+        from icpi.tasks.gym import env_id
+
+        table = Table(title="icpi tasks", caption="theta_0: the start of every method")
+        for column in ("task", "goal", "policy theta: bounds, units", "theta_0", "gymnasium id"):
+            table.add_column(column)
+        versions = []
+        for name in icpi.tasks.names():
+            task = icpi.tasks.make(name)
+            space = task.space
+            bounds = "\n".join(
+                f"{n} [{lo:g}, {hi:g}] {u}"
+                for n, u, lo, hi in zip(
+                    space.names, space.units, space.low, space.high, strict=True
+                )
+            )
+            table.add_row(
+                name,
+                "conditioned" if task.goal_conditioned else "fixed",
+                bounds,
+                "\n".join(f"{v:g}" for v in task.theta_0),
+                env_id(name),
+            )
+            versions.append(f"{name}: version {task.version}")
+        console.print(table)
+        for line in versions:
+            console.print(line, style="dim", highlight=False)
+
+
+# -------------------------------------------------------------------------------- benchmark
+
+
+@app.command("benchmark")
+def benchmark_command(
+    task: Annotated[
+        list[str] | None, typer.Option("--task", "-t", help="Task to run (repeat for more).")
+    ] = None,
+    instances: Annotated[
+        int | None, typer.Option(help="Number N of held-out instances (seeds S..S+N-1).")
+    ] = None,
+    first_instance: Annotated[int, typer.Option(help="Seed S of the first held-out instance.")] = 0,
+    iterations: Annotated[int | None, typer.Option(help="Iterations K after theta_0.")] = None,
+    methods: Annotated[
+        list[str] | None,
+        typer.Option("--methods", "-m", help="Methods, comma-separated (default: all)."),
+    ] = None,
+    model: Annotated[
+        str | None, typer.Option(help="LLM spec: embedded | openai:MODEL | openai:MODEL@URL.")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Run folder (default: a new ./runs/<timestamp>); reuse it to resume."),
+    ] = None,
+    preset: Annotated[
+        str | None, typer.Option(help="quickstart | paper; other options override it.")
+    ] = None,
+    dataset: Annotated[
+        list[Path] | None,
+        typer.Option(help="Dataset file to use for the task it was built for (repeatable)."),
+    ] = None,
+) -> None:
+    """Run methods on held-out task instances for K iterations; resumable (see --out)."""
+    from icpi.experiments import presets
+    from icpi.experiments.report import rich_table, write_report
+    from icpi.experiments.runner import (
+        BenchmarkProgress,
+        LazyModel,
+        build_plans,
+        new_run_folder,
+        run_benchmark,
+        uses_llm,
+    )
+    from icpi.experiments.store import read_config
+
+    with user_errors():
+        _check_count("--instances", instances, 1)
+        _check_count("--iterations", iterations, 1)
+        _check_count("--first-instance", first_instance, 0)
+        method_names = _split(methods)
+        task_names = list(task) if task else None
+        datasets = list(dataset or [])
+        seeds: list[int] | None = None
+        if task_names is None and preset is None:
+            previous = read_config(out) if out is not None and out.is_dir() else None
+            if previous is None:
+                import icpi.tasks
+
+                raise fail(
+                    "give --task TASK (known: " + ", ".join(icpi.tasks.names()) + ") or "
+                    f"--preset ({' | '.join(presets.names())}), or --out DIR of a run to resume"
+                )
+            # resume with the folder's own settings; any option given must match them
+            task_names = list(previous["tasks"])
+            method_names = method_names or list(previous["methods"])
+            seeds = [int(s) for s in previous["instances"]]
+            iterations = iterations or int(previous["iterations"])
+            model = model if model is not None else previous.get("model")
+            files = previous.get("dataset_files") or {}
+            datasets = datasets or [Path(p) for p in files.values() if p]
+            if instances is not None and instances != len(seeds):
+                raise fail(f"--instances {instances} differs from the run's {len(seeds)}")
+            console.print(f"resuming {out} with its settings")
+        elif preset is not None:
+            import icpi.tasks
+
+            chosen = presets.get(preset)
+            task_names = task_names or chosen.resolve_tasks(icpi.tasks.names())
+            instances = instances or chosen.instances
+            iterations = iterations or chosen.iterations
+            method_names = method_names or (list(chosen.methods) if chosen.methods else None)
+            model = model if model is not None else chosen.model
+        instances = instances or 3
+        iterations = iterations or 10
+        model = model if model is not None else "embedded"
+        if seeds is None:
+            seeds = list(range(first_instance, first_instance + instances))
+
+        lazy = LazyModel(model)
+        plans = build_plans(task_names, method_names, model=lazy, dataset_files=datasets)
+        if uses_llm(plans):
+            with console.status(f"loading model {model} ..."):
+                lazy.load()
+        folder = out if out is not None else new_run_folder()
+        console.print(
+            f"benchmark: tasks {', '.join(task_names)}; methods "
+            f"{', '.join(plans[0].methods)}; instances {seeds[0]}..{seeds[-1]}; K={iterations}; "
+            f"model {model}; folder {folder}"
+        )
+        started = time.perf_counter()
+        progress = BenchmarkProgress(console)
+        try:
+            with progress:
+                run_benchmark(
+                    plans,
+                    instances=seeds,
+                    iterations=iterations,
+                    out=folder,
+                    model=model,
+                    progress=progress,
+                )
+        except KeyboardInterrupt:
+            err_console.print(
+                f"interrupted after {time.perf_counter() - started:.0f} s; everything done so "
+                f"far is in {folder / 'results.jsonl'}; resume with: icpi benchmark --out "
+                f"{folder}",
+                soft_wrap=True,
+            )
+            raise typer.Exit(130) from None
+        console.print(f"done in {time.perf_counter() - started:.0f} s")
+        summary, files, notes = write_report(folder)
+        console.print(rich_table(summary))
+        for note in notes:
+            err_console.print(f"note: {note}")
+        console.print(f"results: {folder / 'results.jsonl'}", soft_wrap=True)
+        console.print(f"table: {files.markdown}, {files.csv}\nplot: {files.plot}", soft_wrap=True)
+
+
+# ----------------------------------------------------------------------------------- report
+
+
+@app.command("report")
+def report_command(
+    results: Annotated[Path, typer.Argument(help="A run folder or its results.jsonl.")],
+    out: Annotated[
+        Path | None, typer.Option(help="Where to save table and plot (default: the run folder).")
+    ] = None,
+) -> None:
+    """Print Table 1 (final best cost, mean (std)) and save it with the convergence plot."""
+    from icpi.experiments.report import rich_table, write_report
+
+    with user_errors():
+        summary, files, notes = write_report(results, out)
+    console.print(rich_table(summary))
+    for note in notes:
+        err_console.print(f"note: {note}")
+    console.print(f"table: {files.markdown}\ncsv: {files.csv}\nplot: {files.plot}", soft_wrap=True)
+
+
+# ---------------------------------------------------------------------------------- dataset
+
+
+@dataset_app.command("build")
+def dataset_build_command(
+    task: Annotated[str, typer.Option("--task", "-t", help="Task to build the dataset for.")],
+    out: Annotated[
+        Path | None, typer.Option(help="Output .npz (default: the package's shipped path).")
+    ] = None,
+    instances: Annotated[
+        int | None, typer.Option(help="Training instances (default: the builder's).")
+    ] = None,
+    samples_per_instance: Annotated[
+        int | None, typer.Option(help="Examples per instance (default: the builder's).")
+    ] = None,
+    first_seed: Annotated[
+        int | None, typer.Option(help="Seed of the first training instance.")
+    ] = None,
+) -> None:
+    """Brute-force training instances and save a policy-improvement dataset."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    import icpi.tasks
+    from icpi.data import shipped_path
+
+    with user_errors():
+        _check_count("--instances", instances, 1)
+        _check_count("--samples-per-instance", samples_per_instance, 1)
+        _check_count("--first-seed", first_seed, 0)
+        the_task = icpi.tasks.make(task)
+        from icpi.data.build import build_dataset
+
+        kwargs: dict = {}
+        if instances is not None:
+            kwargs["n_instances"] = instances
+        if samples_per_instance is not None:
+            kwargs["samples_per_instance"] = samples_per_instance
+        if first_seed is not None:
+            kwargs["first_seed"] = first_seed
+        path = out if out is not None else shipped_path(task)
+        started = time.perf_counter()
+        with Progress(
+            "{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+            console=console,
+        ) as progress:  # fmt: skip
+            bar = progress.add_task(f"{task}: instances", total=None)
+
+            def report(done: int, total: int) -> None:
+                progress.update(bar, completed=done, total=total)
+
+            try:
+                built = build_dataset(the_task, progress=report, **kwargs)
+            except ValueError as exc:
+                if isinstance(exc, _user_errors()):
+                    raise
+                raise fail(str(exc)) from None
+        saved = built.save(path)
+        console.print(
+            f"{len(built)} examples from {len(built.training_seeds)} instances in "
+            f"{time.perf_counter() - started:.1f} s -> {saved}"
+        )
+
+
+@dataset_app.command("show")
+def dataset_show_command(
+    path: Annotated[Path | None, typer.Argument(help="A dataset .npz file.")] = None,
+    task: Annotated[
+        str | None, typer.Option("--task", "-t", help="Show the shipped dataset of TASK.")
+    ] = None,
+) -> None:
+    """Summarise a dataset: task, size, training seeds, cost and label ranges."""
+    import numpy as np
+
+    from icpi.data import load, shipped_path
+
+    with user_errors():
+        if (path is None) == (task is None):
+            raise fail("give either a dataset PATH or --task TASK (one of them)")
+        if task is not None:
+            import icpi.tasks
+
+            if task not in icpi.tasks.names():
+                raise fail(f"unknown task {task!r}; known tasks: {', '.join(icpi.tasks.names())}")
+            path = shipped_path(task)
+        data = load(path)
+        seeds = sorted(data.training_seeds)
+        table = Table(title=f"dataset {path}", show_header=False)
+        table.add_row("task", f"{data.task} (version {data.task_version})")
+        table.add_row("examples", str(len(data)))
+        table.add_row("training instances", f"{len(seeds)} (seeds {seeds[0]}..{seeds[-1]})")
+        for label, values in (("theta", data.theta), ("delta theta", data.delta),
+                              ("error", data.error)):  # fmt: skip
+            lo, hi = np.min(values, axis=0), np.max(values, axis=0)
+            table.add_row(
+                f"{label} range",
+                ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in zip(lo, hi, strict=True)),
+            )
+        table.add_row(
+            "cost", f"min {data.cost.min():.4f}, median {np.median(data.cost):.4f}, "
+            f"max {data.cost.max():.4f}"
+        )  # fmt: skip
+        for key, value in sorted(data.meta.items()):
+            table.add_row(str(key), str(value))
+        console.print(table)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,181 @@
+"""The `icpi` command line: every command, and clear refusals of bad input."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "experiments"))
+from experiment_fakes import (  # noqa: E402
+    FAKE_METHODS,
+    HIDDEN_METHODS,
+    FakeTask,
+    fake_dataset,
+    install_fake_registries,
+)
+
+from icpi.cli import app  # noqa: E402
+
+runner = CliRunner()
+
+
+@pytest.fixture(autouse=True)
+def fakes(monkeypatch, tmp_path):
+    install_fake_registries(monkeypatch)
+    monkeypatch.chdir(tmp_path)
+
+
+def invoke(*args: str):
+    return runner.invoke(app, list(args))
+
+
+def refused(result, *needles: str) -> None:
+    """Exit code != 0, the message names what it should, and no traceback."""
+    assert result.exit_code != 0, result.output
+    assert isinstance(result.exception, SystemExit), result.exception
+    assert "Traceback" not in result.output
+    text = " ".join(result.output.split())
+    for needle in needles:
+        assert needle in text, (needle, text)
+
+
+def records(folder: Path) -> list[dict]:
+    return [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
+
+
+def test_tasks_lists_bounds_and_units():
+    result = invoke("tasks")
+    assert result.exit_code == 0, result.output
+    assert "fake" in result.output and "x [0, 1] m" in result.output
+    assert "icpi/Fake-v0" in result.output
+
+
+def test_benchmark_runs_all_methods_by_default_and_reports(tmp_path):
+    result = invoke("benchmark", "--task", "fake", "--instances", "2", "--iterations", "3")
+    assert result.exit_code == 0, result.output
+    (folder,) = (tmp_path / "runs").iterdir()
+    recs = records(folder)
+    assert {r["method"] for r in recs} == set(FAKE_METHODS)
+    assert {r["instance"] for r in recs} == {0, 1}
+    assert len(recs) == len(FAKE_METHODS) * 2 * 4
+    for name in ("table.md", "table.csv", "convergence.png", "config.json"):
+        assert (folder / name).is_file()
+    for name in ("table.md", "table.csv", "convergence.png", "results.jsonl"):
+        assert str(folder.relative_to(tmp_path) / name) in result.output
+    assert "Final best cost" in result.output
+
+
+def test_methods_are_comma_separated_or_repeated(tmp_path):
+    out = tmp_path / "run"
+    result = invoke("benchmark", "-t", "fake", "-t", "fake-gc", "--methods", "halfway,noisy",
+                    "-m", "fake-llm", "--instances", "1", "--iterations", "2", "--out", str(out),
+                    "--model", "fake")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    config = json.loads((out / "config.json").read_text())
+    assert config["methods"] == ["halfway", "noisy", "fake-llm"]
+    assert config["tasks"] == ["fake", "fake-gc"] and config["model"] == "fake"
+
+
+def test_resume_with_only_the_folder_and_refuse_other_settings(tmp_path, monkeypatch):
+    import icpi.methods
+
+    monkeypatch.setattr(icpi.methods, "names", lambda: [*FAKE_METHODS, *HIDDEN_METHODS])
+    out = str(tmp_path / "run")
+    result = invoke("benchmark", "-t", "fake", "-m", "halfway,ctrl-c", "--instances", "2",
+                    "--iterations", "4", "--out", out)  # fmt: skip
+    assert result.exit_code == 130
+    assert f"resume with: icpi benchmark --out {out}" in " ".join(result.output.split())
+    partial = records(Path(out))
+    refused(invoke("benchmark", "-t", "fake", "-m", "halfway,ctrl-c", "--instances", "2",
+                   "--iterations", "5", "--out", out), "iterations", "4", "5")  # fmt: skip
+    # the interrupting method is swapped for a normal one under the same name
+    monkeypatch.setitem(HIDDEN_METHODS, "ctrl-c", FAKE_METHODS["halfway"])
+    result = invoke("benchmark", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert "resuming" in result.output
+    final = records(Path(out))
+    assert final[: len(partial)] == partial and len(final) == 2 * 2 * 5
+
+
+def test_preset_values_are_overridden_by_options(tmp_path):
+    out = tmp_path / "run"
+    result = invoke("benchmark", "--preset", "paper", "-t", "fake", "--instances", "2",
+                    "--iterations", "1", "--out", str(out), "-m", "halfway")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    config = json.loads((out / "config.json").read_text())
+    assert config["instances"] == [0, 1] and config["iterations"] == 1
+    assert config["model"] == "embedded"
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (("benchmark", "-t", "nope"), ["unknown task 'nope'", "fake"]),
+        (("benchmark", "-t", "fake", "-m", "halfway,bogus"), ["unknown method 'bogus'", "noisy"]),
+        (("benchmark", "--preset", "huge"), ["unknown preset 'huge'", "quickstart", "paper"]),
+        (("benchmark", "-t", "fake", "--instances", "0"), ["--instances", ">= 1", "got 0"]),
+        (("benchmark", "-t", "fake", "--iterations", "-2"), ["--iterations", "got -2"]),
+        (("benchmark", "-t", "fake", "--instances", "many"), ["--instances", "integer"]),
+        (("benchmark", "-t", "fake", "-m", "fake-llm", "--model", "gpt"),
+         ["unknown model spec 'gpt'", "embedded"]),
+        (("benchmark",), ["--task", "--preset", "--out"]),
+        (("report", "missing-folder"), ["no results at missing-folder"]),
+        (("dataset", "show"), ["PATH", "--task"]),
+        (("dataset", "show", "none.npz"), ["none.npz", "does not exist"]),
+        (("dataset", "show", "--task", "nope"), ["unknown task 'nope'"]),
+        (("dataset", "build", "--task", "nope"), ["unknown task 'nope'"]),
+        (("dataset", "build", "--task", "fake", "--instances", "0"), ["--instances", "got 0"]),
+    ],
+)  # fmt: skip
+def test_bad_input_is_refused_by_name(args, needles):
+    refused(invoke(*args), *needles)
+
+
+def test_report_refuses_a_corrupted_results_file(tmp_path):
+    invoke("benchmark", "-t", "fake", "-m", "halfway", "--instances", "1", "--iterations", "2",
+           "--out", "run")  # fmt: skip
+    path = tmp_path / "run" / "results.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0], "{oops", *lines[1:]]) + "\n")
+    refused(invoke("report", "run"), "line 2", "corrupted")
+
+
+def test_report_prints_the_table_and_paths(tmp_path):
+    invoke("benchmark", "-t", "fake", "-m", "halfway,noisy", "--instances", "2", "--iterations",
+           "2", "--out", "run")  # fmt: skip
+    result = invoke("report", "run/results.jsonl")
+    assert result.exit_code == 0, result.output
+    assert "noisy" in result.output and "n=2" in result.output
+    assert "convergence.png" in result.output
+
+
+def test_dataset_build_and_show(tmp_path, monkeypatch):
+    import icpi.data.build
+
+    calls = {}
+
+    def build_dataset(task, *, n_instances=30, samples_per_instance=10, first_seed=1_000_000,
+                      progress=None):  # fmt: skip
+        calls.update(task=task.name, n=n_instances, s=samples_per_instance, first=first_seed)
+        for i in range(n_instances):
+            progress(i + 1, n_instances)
+        return fake_dataset(FakeTask(), seeds=range(first_seed, first_seed + n_instances))
+
+    monkeypatch.setattr(icpi.data.build, "build_dataset", build_dataset)
+    out = tmp_path / "fake.npz"
+    result = invoke("dataset", "build", "--task", "fake", "--out", str(out), "--instances", "3")
+    assert result.exit_code == 0, result.output
+    assert calls == {"task": "fake", "n": 3, "s": 10, "first": 1_000_000}
+    assert out.is_file() and "6 examples from 3 instances" in result.output
+    result = invoke("dataset", "show", str(out))
+    assert result.exit_code == 0, result.output
+    assert "fake" in result.output and "1000000..1000002" in result.output
+    # the built dataset is used by a benchmark, whose seeds must stay clear of it
+    result = invoke("benchmark", "-t", "fake", "-m", "halfway", "--instances", "1",
+                    "--iterations", "1", "--dataset", str(out), "--first-instance", "1000001",
+                    "--out", "run")  # fmt: skip
+    refused(result, "1000001", "training instances")
