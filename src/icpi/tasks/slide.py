@@ -2,27 +2,32 @@
 
 Scene (MuJoCo 4.0.1). A Franka Panda (`icpi.tasks.panda`) stands on a table, base at the world
 origin; a cylindrical tool (radius 0.015 m, 0.35 m long) points down at the table, its tip 4 mm
-above it. All positions below are *table-plane coordinates* (metres): the world x-y plane shifted by
-`TABLE_ORIGIN` = (0.30, 0) m, so x points away from the robot. A puck (a cylinder 0.02 m tall,
-density 1400 kg/m^3) lies on the table; it moves in the plane only (slide x, y, z + hinge z: a
-free-joint cylinder hops between rims, research notes Sec. 1). Only tool-puck and puck-table
-collide (explicit contact pairs); the tool-puck contact is overdamped (solref 0.005 2, an
-inelastic push; the default 0.02 1 re-contacts and makes jumps). implicitfast, 1 ms, elliptic
-cones.
+above it. All positions below are *table-plane coordinates* (metres): the world x-y plane
+shifted by `TABLE_ORIGIN` = (0.30, 0) m, so x points away from the robot. A puck (a cylinder
+0.02 m tall, density 1400 kg/m^3) lies on the table; it moves in the plane only (slide x, y, z +
+hinge z: a free-joint cylinder hops between rims, research notes Sec. 1). Only tool-puck and
+puck-table collide (explicit contact pairs); the tool-puck contact is overdamped (solref 0.005
+2, an inelastic push; the default 0.02 1 re-contacts and makes jumps) and uses a sphere of the
+tool's radius at the puck's mid-plane (`panda.Tool`). implicitfast, 1 ms, elliptic cones.
 
-Policy theta = (angle rad, distance m, duration s) (Sec. 3.1.1): the tool tip follows the
-paper's linear interpolation p(t) = p0 + (t / theta_t) theta_d (cos theta_a, sin theta_a) for
-t in [0, theta_t], then holds. The arm realises it through IK (`panda.ArmKinematics`) at
-`IK_KNOTS` points of the path parameter s in [0, 1], a cubic spline q(s), and per-joint position
-+ velocity servos fed q(t) and qdot(t) = q'(s) / theta_t; the Cartesian error of the spline from
-the line is checked (< 1 mm) on every rollout. Bounds: angle in [-0.464, 0.464] rad (+-26.6 deg),
-distance in [0.112, 0.35] m, duration in [0.5, 5.0] s, so the tool speed is 0.022-0.7 m/s.
+Policy theta = (angle rad, distance m, duration s) (Sec. 3.1.1): the tool's contact centre
+follows the paper's linear interpolation p(t) = p0 + (t / theta_t) theta_d (cos theta_a,
+sin theta_a) for t in [0, theta_t], then holds; its two velocity steps are softened by a
+`CORNER_BLEND` = 50 ms moving average (`path_timing`: same speed, same distance, bounded
+acceleration; without it the tool whipped into the puck at the stop and the outcome moved 14 %
+when the timestep was doubled). The arm realises the path through IK (`panda.ArmKinematics`)
+at `IK_KNOTS` points of the path parameter s in [0, 1], a cubic spline q(s), and per-joint
+position + velocity servos fed q(t) and qdot(t) = q'(s) ds/dt; the splined path's Cartesian
+error from the line is checked (< 1 mm) on every rollout. Bounds: angle in [-0.464, 0.464] rad
+(+-26.6 deg), distance in [0.112, 0.35] m, duration in [0.5, 5.0] s, so the tool speed is
+0.022-0.7 m/s. The tool-puck contact is frictionless (condim 1): tool friction pushed the puck
+vertically and made it hop on the table.
 
-The rollout runs natively (`mujoco.rollout`) until the puck is at rest, i.e. after the push
-(t >= theta_t) its planar speed is below `REST_SPEED` = 1 mm/s (it then slides < 2 um more), or
-fails with SimulationError after `REST_CAP` = 10 s past the push. The state s_t is the puck
-centre in table-plane coordinates, sampled at 100 Hz; cost = ||s_T - tau_g|| (Eq. 2) and error
-e = s_T - tau_g (Sec. 4.2).
+The rollout runs natively (`mujoco.rollout`) until the puck is at rest, i.e. after the push (t
+>= theta_t + CORNER_BLEND) its planar speed is below `REST_SPEED` = 1 mm/s (it then slides < 3
+um more), or fails with SimulationError after `REST_CAP` = 10 s past the push. The state s_t is
+the puck centre in table-plane coordinates, sampled at 100 Hz; cost = ||s_T - tau_g|| (Eq. 2)
+and error e = s_T - tau_g (Sec. 4.2).
 
 `slide` (SlideTask): tool starts at (0, 0), puck at (0.1, 0), goal tau_g = (0.8, 0) m. Hidden
 tau = (puck radius, puck-table friction coefficient), uniform:
@@ -33,8 +38,9 @@ tau = (puck radius, puck-table friction coefficient), uniform:
   slides ~ v^2 / (2 mu g) with v = theta_d / theta_t <= 0.7 m/s, i.e. at most 0.025 / mu m. To
   reach x = 0.8 the slide must cover about 0.7 - (0.35 - gap) >= 0.39 m, which needs
   mu <= 0.06: mu_max = 0.05 keeps every instance solvable with margin. Across the range the
-  required launch speed varies by sqrt(2.5) = 1.6x, so theta* varies materially; mu_min = 0.02
-  keeps slow, long pushes (>= 1.2 s) in play.
+  required launch speed varies by sqrt(2.5) = 1.6x, so theta* varies materially (measured:
+  theta_d* from 0.26 to 0.35 m at theta_t* 0.5-0.62 s); mu_min = 0.02 keeps the slide, and so
+  the sensitivity of the outcome to the push speed, within the table's 1.3 m.
 
 `slide-gc` (SlideGoalTask): radius 0.035 m and mu 0.035 fixed; tau_g uniform in the rectangle
 x in [0.45, 0.85] m, y in [-0.15, 0.15] m. theta_a is the approach angle to the puck: the tool
@@ -106,6 +112,8 @@ SAMPLE_RATE = 100.0
 IK_KNOTS = 41
 #: the splined tool path must stay this close to the paper's line, m
 PATH_TOLERANCE = 1e-3
+#: moving-average width that softens the velocity steps of the linear push, s (`path_timing`)
+CORNER_BLEND = 0.05
 #: simulated margin after the push before checking for rest in chunks, s
 _CHUNK = 1.0
 
@@ -171,6 +179,33 @@ def scene_xml(radius: float, friction: float, options: SimOptions = SimOptions()
 """
 
 
+def path_timing(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Path parameter s(t) in [0, 1] and ds/dt (1/s) of the push at times t (s).
+
+    The paper's linear interpolation s = t / theta_t (Sec. 3.1.1), with its two velocity steps
+    softened by a moving average over `CORNER_BLEND` s: s(t) = mean of clip(tau / theta_t, 0, 1)
+    over tau in [t - CORNER_BLEND, t]. The tool moves at exactly theta_d / theta_t between the
+    blends, over exactly theta_d, and the acceleration stays bounded (<= 11.7 m/s^2 at the
+    fastest push, inside the Panda's 13 m/s^2 Cartesian limit). An infinite deceleration made
+    the tool tip whip into the puck at the stop, a kick that changed by 14 % when the timestep
+    was doubled.
+    """
+    t = np.asarray(t, dtype=float)
+    tb = CORNER_BLEND
+
+    def integral(x: np.ndarray) -> np.ndarray:
+        # integral of clip(tau / duration, 0, 1) from 0 to x
+        x = np.maximum(x, 0.0)
+        return np.where(x <= duration, x**2 / (2 * duration), x - duration / 2)
+
+    def linear(x: np.ndarray) -> np.ndarray:
+        return np.clip(x / duration, 0.0, 1.0)
+
+    s = (integral(t) - integral(t - tb)) / tb
+    sdot = (linear(t) - linear(t - tb)) / tb
+    return np.clip(s, 0.0, 1.0), sdot
+
+
 @dataclass
 class PushResult:
     """Raw outcome of one simulated push (table-plane metres, seconds)."""
@@ -226,6 +261,65 @@ class PuckSlide:
         )
         return spline, float(err)
 
+    def _simulate(
+        self,
+        q0: np.ndarray,
+        control: np.ndarray,
+        hold: np.ndarray,
+        motion_time: float,
+        *,
+        puck_velocity: tuple[float, float],
+    ) -> np.ndarray:
+        """Arm at q0 (rad) at rest, puck at `PUCK_START` with planar `puck_velocity` (m/s);
+        apply `control` (nstep x nu), then `hold`, natively in chunks until the puck rests
+        after `motion_time` (s). Returns the full-physics states, initial state first."""
+        m, d = self.model, self.data
+        dt = self.dt
+        mujoco.mj_resetData(m, d)
+        d.qpos[self.kin.qadr] = q0
+        d.qpos[self.puck_qpos] = [PUCK_START[0], PUCK_START[1], self._puck_z, 0.0]
+        d.qvel[self.puck_dof[:2]] = puck_velocity
+        d.ctrl[:] = control[0]
+        mujoco.mj_forward(m, d)
+        sim.clear_warnings(d)
+        sim.check_warnings(d, "slide initialisation")
+        state = sim.get_state(m, d)
+        vx, vy = self.layout.qvel(self.puck_dof[0]), self.layout.qvel(self.puck_dof[1])
+        chunks = [state[None, :]]
+        warm = None
+        ctrl = control
+        t_end = motion_time + REST_CAP
+        while True:
+            states, warm = sim.native_rollout(
+                m, d, state, ctrl, initial_warmstart=warm, context="slide rollout"
+            )
+            speed = np.hypot(states[:, vx], states[:, vy])
+            at_rest = (states[:, 0] >= motion_time - 1e-9) & (speed < REST_SPEED)
+            if np.any(at_rest):
+                chunks.append(states[: int(np.argmax(at_rest)) + 1])
+                return np.vstack(chunks)
+            chunks.append(states)
+            state = states[-1]
+            if state[0] > t_end:
+                raise SimulationError(
+                    f"the puck was still moving ({speed[-1]:.4f} m/s) {REST_CAP} s after the push "
+                    f"(radius {self.radius} m, friction {self.friction})"
+                )
+            ctrl = np.tile(hold, (int(round(_CHUNK / dt)), 1))
+
+    def free_slide(self, velocity: tuple[float, float]) -> tuple[np.ndarray, float]:
+        """Launch the puck from `PUCK_START` at planar `velocity` (m/s), tool held clear at
+        `TOOL_START`; return its rest position (table-plane m) and the rest time (s)."""
+        spline, _ = self.plan(TOOL_START, 0.0, SPACE.low[1])
+        hold = np.concatenate([spline(0.0), np.zeros(7)])
+        control = np.tile(hold, (int(round(_CHUNK / self.dt)), 1))
+        full = self._simulate(spline(0.0), control, hold, 0.0, puck_velocity=velocity)
+        lay = self.layout
+        final = full[-1]
+        return np.array(
+            [final[lay.qpos(self.puck_qpos[0])], final[lay.qpos(self.puck_qpos[1])]]
+        ), float(final[0])
+
     def push(self, p0: np.ndarray, angle: float, distance: float, duration: float) -> PushResult:
         """Strike: tool tip from p0 (table-plane m) along `angle` (rad) by `distance` (m) in
         `duration` (s), then hold; simulate until the puck rests."""
@@ -238,57 +332,23 @@ class PuckSlide:
             )
         dspline = spline.derivative()
         dt = self.dt
-        n_push = int(np.ceil(duration / dt))
+        motion_time = duration + CORNER_BLEND
+        n_push = int(np.ceil(motion_time / dt))
         n_first = n_push + int(round(_CHUNK / dt))
         # the control of step k acts over [k dt, (k+1) dt]: aim at the reference at (k+1) dt
         t_ref = dt * np.arange(1, n_first + 1)
-        s_ref = np.minimum(t_ref / duration, 1.0)
+        s_ref, sdot_ref = path_timing(t_ref, duration)
         q_ref = spline(s_ref)
-        qdot_ref = dspline(s_ref) / duration
-        qdot_ref[t_ref >= duration] = 0.0
+        qdot_ref = dspline(s_ref) * sdot_ref[:, None]
         control = np.hstack([q_ref, qdot_ref])
         hold = np.concatenate([spline(1.0), np.zeros(7)])
         max_speed_ratio = float(
             np.max(np.abs(dspline(np.linspace(0, 1, 101))) / duration / panda.QDOT_MAX)
         )
 
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        d.qpos[self.kin.qadr] = spline(0.0)
-        d.qpos[self.puck_qpos] = [PUCK_START[0], PUCK_START[1], self._puck_z, 0.0]
-        d.ctrl[:] = control[0]
-        mujoco.mj_forward(m, d)
-        sim.clear_warnings(d)
-        sim.check_warnings(d, "slide initialisation")
-        state = sim.get_state(m, d)
-
+        full = self._simulate(spline(0.0), control, hold, motion_time, puck_velocity=(0.0, 0.0))
         lay = self.layout
         px, py = lay.qpos(self.puck_qpos[0]), lay.qpos(self.puck_qpos[1])
-        vx, vy = lay.qvel(self.puck_dof[0]), lay.qvel(self.puck_dof[1])
-        chunks = [state[None, :]]
-        warm = None
-        ctrl = control
-        rest_index = None
-        t_end = duration + REST_CAP
-        while True:
-            states, warm = sim.native_rollout(
-                m, d, state, ctrl, initial_warmstart=warm, context="slide rollout"
-            )
-            chunks.append(states)
-            speed = np.hypot(states[:, vx], states[:, vy])
-            at_rest = (states[:, 0] >= duration - 1e-9) & (speed < REST_SPEED)
-            if np.any(at_rest):
-                rest_index = int(np.argmax(at_rest))
-                chunks[-1] = states[: rest_index + 1]
-                break
-            state = states[-1]
-            if state[0] > t_end:
-                raise SimulationError(
-                    f"the puck was still moving ({speed[-1]:.4f} m/s) {REST_CAP} s after the push "
-                    f"(radius {self.radius} m, friction {self.friction})"
-                )
-            ctrl = np.tile(hold, (int(round(_CHUNK / dt)), 1))
-        full = np.vstack(chunks)
         steps = full.shape[0] - 1
         # 100 Hz samples, always including the start and the final (rest) state
         stride = max(1, int(round(1.0 / (SAMPLE_RATE * dt))))
