@@ -70,11 +70,7 @@ ACCEPTED = {
     "1e-3 -2E+1 0": [0.001, -20.0, 0.0],
     "0.1\t0.2  0.3": [0.1, 0.2, 0.3],
     "1e300 0 0": [1e300, 0.0, 0.0],  # finite: accepted here, clipped by the method
-}
-ACCEPTED_WITH_TRAILING = {
-    "0.004 -0.011 -0.060 extra": ([0.004, -0.011, -0.060], "extra"),
-    "0.1 0.2 0.3 0.4": ([0.1, 0.2, 0.3], "0.4"),
-    "0.1 0.2 0.3\n0.4 0.5 0.6": ([0.1, 0.2, 0.3], ""),  # only the first line counts
+    "0.1 0.2 0.3\n0.4 0.5 0.6": [0.1, 0.2, 0.3],  # only the first line counts
 }
 REFUSED = {
     "": "empty",
@@ -82,38 +78,34 @@ REFUSED = {
     "\n0.1 0.2 0.3": "empty",
     "abc": "expected 3",
     "0.1 0.2": "expected 3",
+    "0.004 -0.011 -0.060 extra": "expected 3 numbers, got 4",
+    "0.1 0.2 0.3 0.4": "expected 3 numbers, got 4",
+    "0.000 0.000 0.000 -0.300 -0.200": "got 5",  # the embedded model echoing the INPUTS
     "nan 0 0": "not a decimal number",
     "inf 1 2": "not a decimal number",
     "-inf 1 2": "not a decimal number",
     "1e999 0 0": "not finite",
     "0.004,-0.011,-0.060": "expected 3",
     "0.004, -0.011, -0.060": "not a decimal number",
+    "0.1, 0.2 0.3": "not a decimal number",
     "--1 2 3": "not a decimal number",
     "0.1.2 3 4": "not a decimal number",
     "0x1f 0 0": "not a decimal number",
     "1_000 0 0": "not a decimal number",
     "0.1 0.2 0.3;": "not a decimal number",
     "0.1 abc 0.3": "field 2",
-    "OUTPUTS: 0.1 0.2 0.3": "not a decimal number",
+    "OUTPUTS: 0.1 0.2 0.3": "expected 3",
+    "OUTPUTS 0.1 0.2": "field 1",
     "\u0661 2 3": "not a decimal number",  # Arabic-Indic digit one: float() would accept it
     "x" * 100_000: "expected 3",
-    "abc " * 10_000: "not a decimal number",
+    "abc " * 10_000: "expected 3",
+    "0.000 0.000 -1.149;-0.000": "not a decimal number",
 }
 
 
 @pytest.mark.parametrize("reply", list(ACCEPTED))
 def test_accepted_replies(reply):
-    parsed = parse_reply(reply, 3)
-    np.testing.assert_allclose(parsed.values, ACCEPTED[reply])
-    assert parsed.trailing == ""
-
-
-@pytest.mark.parametrize("reply", list(ACCEPTED_WITH_TRAILING))
-def test_extra_fields_after_the_outputs_are_ignored_but_reported(reply):
-    values, trailing = ACCEPTED_WITH_TRAILING[reply]
-    parsed = parse_reply(reply, 3)
-    np.testing.assert_allclose(parsed.values, values)
-    assert parsed.trailing == trailing
+    np.testing.assert_allclose(parse_reply(reply, 3), ACCEPTED[reply])
 
 
 @pytest.mark.parametrize("reply", list(REFUSED), ids=lambda r: repr(r[:20]))

@@ -27,7 +27,11 @@ from icpi.llm.base import LanguageModel, LLMError
 
 #: environment variable naming the directory the GGUF file is assembled into
 MODEL_DIR_ENV = "ICPI_MODEL_DIR"
-#: CPU threads used for prompt evaluation and generation (the project machine has 2 cores)
+#: environment variable overriding the number of CPU threads
+THREADS_ENV = "ICPI_LLM_THREADS"
+#: CPU threads used for prompt evaluation and generation (the project machine has 2 cores).
+#: On a machine whose cores are busy with other work, 1 thread was ~2x faster than 2 here
+#: (llama.cpp's threads wait on each other): set ICPI_LLM_THREADS=1 there.
 DEFAULT_THREADS = 2
 #: context window (tokens); an ICPI prompt with k = 20 examples is ~1,000 tokens
 DEFAULT_CONTEXT = 4096
@@ -104,6 +108,10 @@ def _server(path: Path, threads: int, n_ctx: int) -> tuple[object, threading.Loc
 class EmbeddedGemma(LanguageModel):
     """Gemma-3-270M run in process; see the module docstring for the decoding settings.
 
+    `model_dir`: where the GGUF is assembled (default ``$ICPI_MODEL_DIR``, then the package's
+    cache directory). `threads`: CPU threads (default ``$ICPI_LLM_THREADS``, then 2). `n_ctx`:
+    context window in tokens.
+
     `last_timings` holds llama.cpp's timings of the latest call (milliseconds; ``cache_n`` is
     the number of prompt tokens reused from the prompt cache).
     """
@@ -113,9 +121,15 @@ class EmbeddedGemma(LanguageModel):
     def __init__(
         self,
         model_dir: str | Path | None = None,
-        threads: int = DEFAULT_THREADS,
+        threads: int | None = None,
         n_ctx: int = DEFAULT_CONTEXT,
     ) -> None:
+        if threads is None:
+            env = os.environ.get(THREADS_ENV, "").strip()
+            try:
+                threads = int(env) if env else DEFAULT_THREADS
+            except ValueError:
+                raise LLMError(f"{THREADS_ENV} must be a positive integer, got {env!r}") from None
         if threads < 1:
             raise LLMError(f"threads must be at least 1, got {threads}")
         self.path = gguf_path(model_dir)

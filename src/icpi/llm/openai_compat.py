@@ -100,6 +100,8 @@ class OpenAICompatible(LanguageModel):
             raise LLMError(f"{where} is unreachable: {exc}") from exc
         except openai.OpenAIError as exc:
             raise LLMError(f"{where} failed: {exc}") from exc
+        except ValueError as exc:  # the SDK lets a body that is not JSON through as-is
+            raise LLMError(f"{where} answered something that is not a completion: {exc}") from exc
         try:
             text = response.choices[0].text
         except (AttributeError, IndexError, TypeError) as exc:

@@ -99,7 +99,6 @@ class ICPI(Method):
         temperatures: list[float] = []
         seeds: list[int] = []
         delta: np.ndarray | None = None
-        trailing = ""
         for attempt in range(self.retries + 1):
             temperature = self.temperature if attempt == 0 else self.retry_temperature
             attempt_s = attempt_seed(seed, len(history), attempt)
@@ -110,11 +109,10 @@ class ICPI(Method):
             temperatures.append(temperature)
             seeds.append(attempt_s)
             try:
-                parsed = parse_reply(reply, dim)
+                delta = parse_reply(reply, dim)
             except ReplyError as exc:
                 errors.append(str(exc))
                 continue
-            delta, trailing = parsed.values, parsed.trailing
             break
         fallback = delta is None
         if delta is None:
@@ -136,8 +134,6 @@ class ICPI(Method):
             "clipped": bool(np.any(theta != requested)),
             **record,
         }
-        if trailing:
-            info["trailing"] = _record(trailing)
         return Proposal(theta=theta, info=info)
 
 

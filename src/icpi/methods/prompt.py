@@ -16,16 +16,18 @@ Layout, with ``\\n`` line breaks and no trailing newline (the model continues af
 
 Each value is printed with 3 decimals (``f"{x:.3f}"``), negative zero as ``0.000``.
 
-Reply rules (`parse_reply`), for a policy of dimension d. Only the first line counts. The
-line is stripped; the Unicode minus U+2212 is read as ``-``. It is split on whitespace and
-its first d fields must each be a plain decimal number in ASCII digits (optional sign, digits,
-optional fraction, optional exponent: ``-0.004``, ``+1``, ``.5``, ``2.``, ``1e-3``) whose value
-is finite. Fields after the first d are ignored and reported as trailing text. Refused, with
-the reason: an empty line, fewer than d fields, a field that is not such a number (``abc``,
-``--1``, ``0.1.2``, ``nan``, ``inf``, ``0x1f``, ``0.1;``, ``0.004,-0.011,-0.060`` -- commas
-are not the prompt's separator and would be ambiguous with decimal commas), and a number that
-overflows (``1e999``). A finite value beyond the bounds is accepted here and clipped by the
-method.
+Reply rules (`parse_reply`), for a policy of dimension d. Only the first line counts (the
+backends stop at a newline anyway). The line is stripped and the Unicode minus U+2212 is read
+as ``-``. Split on whitespace, it must hold exactly d fields, each a plain decimal number in
+ASCII digits (optional sign, digits, optional fraction, optional exponent: ``-0.004``, ``+1``,
+``.5``, ``2.``, ``1e-3``) with a finite value. Refused, with the reason: an empty line; fewer
+or more than d fields (``0.1 0.2``; ``0.004 -0.011 -0.060 extra``; ``0.1 0.2 0.3 0.4`` -- the
+embedded model was seen echoing the d + 2 INPUTS values, whose first d are theta, not
+delta_theta, so extra fields make the reply ambiguous); a field that is not such a number
+(``abc``, ``--1``, ``0.1.2``, ``nan``, ``inf``, ``0x1f``, ``0.1;``, ``0.004,-0.011,-0.060`` --
+commas are not the prompt's separator and would be ambiguous with decimal commas); a number
+that overflows (``1e999``). A finite value beyond the bounds is accepted here and clipped by
+the method.
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -92,16 +93,8 @@ def build_prompt(
     return "\n\n".join(parts)
 
 
-@dataclass(frozen=True)
-class ParsedReply:
-    """d numbers read from a reply, and whatever followed them on the line."""
-
-    values: np.ndarray
-    trailing: str
-
-
-def parse_reply(reply: str, dim: int) -> ParsedReply:
-    """Read d finite numbers from a reply (rules in the module docstring) or raise ReplyError."""
+def parse_reply(reply: str, dim: int) -> np.ndarray:
+    """Read exactly d finite numbers from a reply (rules above) or raise ReplyError."""
     if not isinstance(reply, str):
         raise ReplyError(f"reply is not text: {reply!r}")
     line = reply.split("\n", 1)[0]
@@ -110,17 +103,17 @@ def parse_reply(reply: str, dim: int) -> ParsedReply:
     fields = line.split()
     if not fields:
         raise ReplyError("empty reply")
-    if len(fields) < dim:
+    if len(fields) != dim:
         raise ReplyError(f"expected {dim} numbers, got {len(fields)} field(s): {_clip(line)!r}")
     values = []
-    for i, field in enumerate(fields[:dim]):
+    for i, field in enumerate(fields):
         if not _NUMBER.fullmatch(field):
             raise ReplyError(f"field {i + 1} {_clip(field)!r} is not a decimal number")
         value = float(field)
         if not math.isfinite(value):
             raise ReplyError(f"field {i + 1} {_clip(field)!r} is not finite")
         values.append(value)
-    return ParsedReply(np.array(values), " ".join(fields[dim:]))
+    return np.array(values)
 
 
 def _clip(text: str, limit: int = 80) -> str:
