@@ -17,6 +17,7 @@ options), never a traceback.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -39,6 +40,24 @@ app.add_typer(dataset_app, name="dataset")
 
 console = Console()
 err_console = Console(stderr=True)
+
+
+@app.callback()
+def main() -> None:
+    """In-context policy improvement (CoRL 2025): tasks, benchmarks, reports, datasets."""
+    warnings.showwarning = _show_warning
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: object = None,
+    line: str | None = None,
+) -> None:
+    """Warnings (a cut-off results line, a MuJoCo warning) as one readable line."""
+    err_console.print(f"[yellow]warning:[/yellow] {message}", highlight=False)
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:

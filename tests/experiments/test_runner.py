@@ -250,3 +250,24 @@ def test_config_records_what_was_run(tmp_path):
     assert config["instances"] == [0, 1] and config["iterations"] == 2
     assert config["model"] == "fake" and config["icpi_version"]
     assert config["datasets"]["fake"]["training_instances"] == 2
+
+
+@pytest.mark.parametrize("name", ["slide", "slide-gc"])
+def test_real_task_resume_reproduces_an_uninterrupted_run(tmp_path, name):
+    import icpi.methods
+    import icpi.tasks
+
+    task = icpi.tasks.make(name)
+    method = icpi.methods.make("random-shooting", task)
+
+    def plan(m):
+        return [TaskPlan(task=task, methods={"random-shooting": m})]
+
+    whole = run_benchmark(plan(method), instances=[0], iterations=3, out=tmp_path / "a")
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(plan(InterruptAfter(method, {"left": 2})), instances=[0], iterations=3,
+                      out=tmp_path / "b")  # fmt: skip
+    resumed = run_benchmark(plan(method), instances=[0], iterations=3, out=tmp_path / "b")
+    ignore = (*TIMING, "rollout_info")
+    same = [{k: v for k, v in r.items() if k not in ignore} for r in read_results(whole)]
+    assert [{k: v for k, v in r.items() if k not in ignore} for r in read_results(resumed)] == same

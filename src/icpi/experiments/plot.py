@@ -53,10 +53,12 @@ def convergence_plot(summary: Summary, path: str | Path) -> Path:
     axes = fig.subplots(1, max(len(tasks), 1), squeeze=False)[0]
     iterations = np.arange(summary.iterations + 1)
     for ax, task in zip(axes, tasks, strict=False):
+        drawn = 0
         for row in summary.rows:
             stats = convergence_curves(summary, task, row)
             if stats is None:
                 continue
+            drawn += 1
             mean, sem, n = stats
             (line,) = ax.plot(iterations, mean, label=f"{display_name(*row)} (n={n})")
             ax.fill_between(
@@ -67,7 +69,10 @@ def convergence_plot(summary: Summary, path: str | Path) -> Path:
         ax.set_ylabel("best cost so far")
         ax.set_xlim(0, summary.iterations)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize="small")
+        if drawn:
+            ax.legend(fontsize="small")
+        else:
+            ax.text(0.5, 0.5, "no finished episode yet", ha="center", transform=ax.transAxes)
     fig.suptitle("Best cost so far: mean over instances, band = +- 1 standard error")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
