@@ -179,3 +179,13 @@ def test_dataset_build_and_show(tmp_path, monkeypatch):
                     "--iterations", "1", "--dataset", str(out), "--first-instance", "1000001",
                     "--out", "run")  # fmt: skip
     refused(result, "1000001", "training instances")
+
+
+def test_a_model_endpoint_going_down_mid_run_keeps_the_results(tmp_path, monkeypatch):
+    import icpi.methods
+
+    monkeypatch.setattr(icpi.methods, "names", lambda: [*FAKE_METHODS, *HIDDEN_METHODS])
+    result = invoke("benchmark", "-t", "fake", "-m", "endpoint-down", "--instances", "1",
+                    "--iterations", "3", "--out", "run")  # fmt: skip
+    refused(result, "unreachable", "resume with: icpi benchmark --out run")
+    assert [r["iteration"] for r in records(tmp_path / "run")] == [0, 1]

@@ -188,6 +188,9 @@ def benchmark_command(
         uses_llm,
     )
     from icpi.experiments.store import read_config
+    from icpi.llm.base import LLMError
+    from icpi.methods.base import MethodError
+    from icpi.tasks.base import TaskError
 
     with user_errors():
         _check_count("--instances", instances, 1)
@@ -263,6 +266,12 @@ def benchmark_command(
                 soft_wrap=True,
             )
             raise typer.Exit(130) from None
+        except (LLMError, MethodError, TaskError) as exc:
+            # the run stopped part-way: what was done is kept and a rerun resumes from there
+            raise fail(
+                f"{exc}\nthe run stopped; everything done so far is in {folder / 'results.jsonl'}"
+                f"; once fixed, resume with: icpi benchmark --out {folder}"
+            ) from None
         console.print(f"done in {time.perf_counter() - started:.0f} s")
         summary, files, notes = write_report(folder)
         console.print(rich_table(summary))

@@ -158,9 +158,23 @@ class InterruptingMethod(Method):
         return HalfwayMethod().propose(task, history, seed)
 
 
+class EndpointDownMethod(Method):
+    """An LLM method whose endpoint goes down at its second proposal."""
+
+    name = "endpoint-down"
+    uses_llm = True
+
+    def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
+        from icpi.llm.base import LLMError
+
+        if len(history) >= 2:
+            raise LLMError("http://127.0.0.1:9/v1 is unreachable: connection refused")
+        return HalfwayMethod().propose(task, history, seed)
+
+
 FAKE_METHODS = {"halfway": HalfwayMethod, "noisy": NoisyMethod, "fake-llm": FakeLLMMethod}
 #: made by the fake registry but not listed by names() (tests that use it list it)
-HIDDEN_METHODS = {"ctrl-c": InterruptingMethod}
+HIDDEN_METHODS = {"ctrl-c": InterruptingMethod, "endpoint-down": EndpointDownMethod}
 
 
 def fake_dataset(task: Task, seeds: Sequence[int] = (100, 101)) -> ImprovementDataset:
