@@ -7,7 +7,6 @@ import pytest
 from method_fakes import LinearTask, ScriptedModel, linear_task_dataset, make_dataset
 
 import icpi.methods as methods
-from icpi.data.dataset import DatasetError
 from icpi.methods.base import Method, MethodError
 
 PAPER_NAMES = ["icpi", "random-shooting", "bayes-opt", "knn-5", "lin-knn-20"]
@@ -47,13 +46,22 @@ def test_dataset_methods_refuse_another_tasks_dataset(name):
         )
 
 
-def test_without_a_dataset_the_shipped_one_is_looked_up():
-    # the fake task ships none: the data layer's error names the missing file
-    with pytest.raises(DatasetError, match="linear-fake"):
-        methods.make("knn-5", LinearTask())
+@pytest.mark.parametrize("name", ["icpi", "knn-5", "lin-knn-20"])
+def test_without_a_dataset_and_none_shipped_a_dataset_method_refuses_by_name(name):
+    with pytest.raises(MethodError, match=f"{name!r} needs .* dataset .*'linear-fake'"):
+        methods.make(name, LinearTask(), model=ScriptedModel(["0 0 0"]))
 
 
 def test_methods_without_a_dataset_need_none():
     assert not methods.needs_dataset("random-shooting")
     assert not methods.needs_dataset("bayes-opt")
     methods.make("bayes-opt", LinearTask())
+
+
+def test_without_a_dataset_the_shipped_one_is_used(tmp_path, monkeypatch):
+    import icpi.data.dataset as data
+
+    path = linear_task_dataset().save(tmp_path / "linear-fake.npz")
+    monkeypatch.setattr(data, "shipped_path", lambda task: path)
+    method = methods.make("lin-knn-20", LinearTask())
+    assert len(method.dataset) == len(linear_task_dataset())

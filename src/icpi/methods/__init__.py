@@ -72,17 +72,25 @@ def make(
     """Build method `name` for `task`.
 
     Methods that need a dataset get `dataset`, or the one shipped for the task when it is
-    None (`icpi.data.dataset.load_for`); a dataset of another task is refused. `icpi` uses
-    `model`, or the default embedded model when it is None.
+    None (`icpi.data.dataset.load_for`); without either, or with a dataset of another task or
+    task version, they refuse with MethodError. `icpi` uses `model`, or the default embedded
+    model when it is None. Methods without a dataset or model ignore those arguments.
     """
     from icpi.methods.neighbours import check_dataset
 
     _known(name)
     if needs_dataset(name):
         if dataset is None:
-            from icpi.data.dataset import load_for
+            from icpi.data.dataset import load_for, shipped_path
 
-            dataset = load_for(task.name, task.version)
+            shipped = shipped_path(task.name)
+            if not shipped.is_file():
+                raise MethodError(
+                    f"method {name!r} needs a policy-improvement dataset for task {task.name!r} "
+                    f"and none is shipped ({shipped}); build one with "
+                    f"`icpi dataset build --task {task.name}` and pass it"
+                )
+            dataset = load_for(task.name, str(task.version))
         check_dataset(task, dataset)
     builders: dict[str, Callable[[], Method]] = {
         "icpi": lambda: _icpi(dataset, model),
