@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 from experiment_fakes import FakeTask  # noqa: E402
 
 import icpi.tasks  # noqa: E402
-from icpi.tasks.gym import PolicyImprovementEnv, env_id, register_envs  # noqa: E402
+from icpi.tasks.gym import ENV_IDS, PolicyImprovementEnv, env_id, register_envs  # noqa: E402
 
 #: the real registered tasks, as the registry lists them at collection time
 REAL_TASKS = icpi.tasks.names()
@@ -88,7 +88,7 @@ def test_registration_is_idempotent_and_covers_new_tasks(monkeypatch):
     try:
         ids = register_envs()
         assert register_envs() == ids
-        assert "icpi/FakeGC-v0" in ids
+        assert ids["fake-gc"] == "icpi/FakeGC-v0"
         env = gymnasium.make("icpi/FakeGC-v0")
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
@@ -98,6 +98,7 @@ def test_registration_is_idempotent_and_covers_new_tasks(monkeypatch):
 
 def test_slide_tasks_are_registered():
     assert {"icpi/Slide-v0", "icpi/SlideGC-v0"} <= set(gymnasium.registry)
+    assert ENV_IDS["slide"] == "icpi/Slide-v0" and ENV_IDS["slide-gc"] == "icpi/SlideGC-v0"
 
 
 @pytest.mark.parametrize("name", REAL_TASKS)

@@ -169,6 +169,11 @@ def new_run_folder(root: str | Path = "runs") -> Path:
     return folder
 
 
+def _short(value: Any, limit: int = 120) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 5] + " ...]"
+
+
 def prepare_folder(out: str | Path, config: Mapping[str, Any]) -> Path:
     """Create the run folder and its config, or check that an existing one matches."""
     out = Path(out)
@@ -187,7 +192,8 @@ def prepare_folder(out: str | Path, config: Mapping[str, Any]) -> Path:
     differing = config_differences(old, config)
     if differing:
         details = "; ".join(
-            f"{key}: folder has {old.get(key)!r}, now {config.get(key)!r}" for key in differing
+            f"{key}: folder has {_short(old.get(key))}, now {_short(config.get(key))}"
+            for key in differing
         )
         raise RunnerError(
             f"cannot resume into {out}: its config differs in {', '.join(differing)} "

@@ -5,9 +5,12 @@ A run folder holds
 * ``config.json`` -- what was asked for (see :func:`icpi.experiments.runner.make_config`):
   ``tasks``, ``task_versions``, ``methods``, ``instances`` (seeds), ``iterations`` (K),
   ``model`` (LLM spec), ``icpi_version``, ``datasets`` (per task: sha256 of the dataset file
-  and its training seeds count), plus ``created`` (UTC ISO 8601, not compared on resume).
+  and its size), plus ``dataset_files`` (paths) and ``created`` (UTC ISO 8601), which are
+  informative only: all other keys must be equal for a run to be resumed.
 * ``results.jsonl`` -- one JSON object per executed iteration, appended, flushed and fsynced
   as soon as the iteration is done, so a killed run loses at most the iteration in flight.
+* ``table.md``, ``table.csv``, ``convergence.png`` -- written by ``icpi report``
+  (:mod:`icpi.experiments.report`, :mod:`icpi.experiments.plot`).
 
 Record format (one line of ``results.jsonl``); units are the task's (metres and radians
 for the slide tasks, see ``icpi tasks``):
@@ -97,7 +100,7 @@ RECORD_FIELDS = (
 )
 
 #: config keys that are informative only and may differ when resuming
-UNCOMPARED_CONFIG_KEYS = frozenset({"created"})
+UNCOMPARED_CONFIG_KEYS = frozenset({"created", "dataset_files"})
 
 
 class StoreError(ValueError):

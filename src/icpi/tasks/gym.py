@@ -138,9 +138,9 @@ class PolicyImprovementEnv(gymnasium.Env):
         return obs, -float(rollout.cost), True, False, info
 
 
-def register_envs() -> list[str]:
-    """Register an env id for every registered task (idempotent); returns all icpi ids."""
-    ids = []
+def register_envs() -> dict[str, str]:
+    """Register an env for every registered task (idempotent); returns task name -> env id."""
+    ids = {}
     for name in task_registry.names():
         eid = env_id(name)
         if eid not in gymnasium.registry:
@@ -149,8 +149,9 @@ def register_envs() -> list[str]:
                 entry_point="icpi.tasks.gym:PolicyImprovementEnv",
                 kwargs={"task": name},
             )
-        ids.append(eid)
+        ids[name] = eid
     return ids
 
 
-register_envs()
+#: task name -> Gymnasium id of the tasks registered when this module was imported
+ENV_IDS = register_envs()
