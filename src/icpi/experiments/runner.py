@@ -335,10 +335,6 @@ def episode_finished(records: Sequence[Mapping[str, Any]], iterations: int) -> b
     return bool(last.get("failed")) or int(last["iteration"]) >= iterations
 
 
-#: called after every recorded iteration with (task, method, instance, record)
-IterationHook = Callable[[str, str, int, dict], None]
-
-
 def run_benchmark(
     plans: Sequence[TaskPlan],
     *,
@@ -346,8 +342,7 @@ def run_benchmark(
     iterations: int,
     out: str | Path,
     model: str | None = None,
-    progress: Any = None,
-    on_iteration: IterationHook | None = None,
+    progress: BenchmarkProgress | None = None,
 ) -> Path:
     """Run (or resume) every plan's methods on `instances` for `iterations` and record all.
 
@@ -391,8 +386,6 @@ def run_benchmark(
                         writer.write(record)
                         if progress is not None:
                             progress.update(record)
-                        if on_iteration is not None:
-                            on_iteration(plan.task.name, name, seed, record)
                         if record["failed"]:
                             break
     return folder / RESULTS_FILE
