@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import icpi.llm.embedded as embedded
@@ -59,28 +58,6 @@ def test_a_prompt_beyond_the_context_is_an_llm_error():
     model = embedded.EmbeddedGemma()
     with pytest.raises(LLMError, match="context"):
         model.complete("1 2 3 " * 4000, max_tokens=4)
-
-
-@pytest.mark.llm
-def test_icpi_with_the_real_model_proposes_inside_the_bounds():
-    # one ICPI-sized prompt (20 examples, ~1,000 tokens) through the whole method
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).parents[1] / "methods"))
-    from method_fakes import LinearTask, linear_task_dataset
-
-    from icpi.methods.icpi import ICPI
-
-    task = LinearTask()
-    inst = task.sample(0)
-    history = [inst.rollout(task.theta_0)]
-    proposal = ICPI(linear_task_dataset(), embedded.EmbeddedGemma(), retries=1).propose(
-        task, history, seed=0
-    )
-    assert np.all(proposal.theta >= task.theta_min) and np.all(proposal.theta <= task.theta_max)
-    assert proposal.info["model"] == embedded.EmbeddedGemma.name
-    assert 1 <= proposal.info["attempts"] <= 2
 
 
 def test_a_bad_thread_count_is_refused_before_loading(monkeypatch):

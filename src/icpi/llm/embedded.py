@@ -30,7 +30,7 @@ MODEL_DIR_ENV = "ICPI_MODEL_DIR"
 #: environment variable overriding the number of CPU threads
 THREADS_ENV = "ICPI_LLM_THREADS"
 #: CPU threads used for prompt evaluation and generation (the project machine has 2 cores).
-#: On a machine whose cores are busy with other work, 1 thread was ~2x faster than 2 here
+#: On a machine whose cores are busy with other work, 1 thread was 2-3x faster than 2 here
 #: (llama.cpp's threads wait on each other): set ICPI_LLM_THREADS=1 there.
 DEFAULT_THREADS = 2
 #: context window (tokens); an ICPI prompt with k = 20 examples is ~1,000 tokens
