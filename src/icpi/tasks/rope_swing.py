@@ -1,0 +1,436 @@
+"""The rope-swing tasks (paper Sec. 3.1.3-3.1.4), after Chi et al.'s IRP (RSS 2022).
+
+A UR5e (``icpi.tasks.ur5e``) holds a rod along its tool axis; a rope hangs from the rod tip.
+theta = (speed, elbow offset, wrist-1 offset) is executed as one synchronised move-j with a
+trapezoidal velocity profile from IRP's start pose, then held; the rope tip is logged for 4 s
+at 100 Hz in the world Y-Z plane (the swing plane) as s_t, and the cost is the smallest distance
+from the tip path to the goal tau_g (paper Eq. 3); the error is e = s_t* - tau_g at the closest
+approach t* (paper Sec. 4.2).
+
+Physics (IRP's constants where published; research notes Sec. 1 "Rope swing constants"):
+
+- timestep 1 ms, 4.0 s, tip logged every 10 steps; start pose [0, -70, 150, -170, -90, 0] deg;
+  speed 1.0-3.14 rad/s, joint-2 offset -60..-180 deg, joint-3 offset +60..-120 deg,
+  acceleration 10 rad/s^2.
+- Rope: ``ROPE_LINKS`` = 25 capsules of width 0.02 m joined by ball joints (IRP's 25 nodes,
+  link length = rope length / 25), 0.1 kg/m. MuJoCo 4 has neither ``<composite>`` nor the cable
+  plugin, and a ``flexcomp`` rope stretched 24 % and drifted 40 mm out of plane (notes); a chain
+  of ball joints is inextensible by construction. Bending stiffness per joint follows IRP's
+  scaling with the linear density (0.01 N m/rad per 0.015 kg/m); damping is 10x IRP's
+  (0.05 N m s/rad per 0.015 kg/m), the least we found that keeps the swing in its plane (see
+  ``ROPE_DAMPING``). Air: ``option density=1.2 viscosity=2e-5`` (IRP; inertia-box drag).
+- No contacts at all (contact is disabled): IRP discarded swings that touched anything, and the
+  arm, rod and rope never meet a floor or table here.
+- Integrator: Euler, which integrates joint damping implicitly (the rope's and the servos'
+  velocity term, see `ur5e.actuator_xml`). `implicitfast` differentiates the fluid forces at
+  every step and ran 11x slower (1.1 k vs 13 k steps/s) for a tip path within 3 mm of Euler's.
+
+The swing plane: the arm base is turned +90 deg about world z, so the shoulder, elbow and wrist-1
+axes are parallel to world X and the rod, which lies along the flange axis (pointing straight
+down at the start pose), moves in a plane x = const. By symmetry the rope stays in that plane;
+only the arm's small servo deflection under the rope's pull breaks it (the plane is 0.13 m off
+the base axis, so the rope's pull twists joint 0 by ~1e-5 rad), and the chain's out-of-plane
+mode amplifies that on fast swings unless damped (``ROPE_DAMPING``; tested < 1 cm).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from icpi.tasks import ur5e
+from icpi.tasks.base import (
+    PolicySpace,
+    Rollout,
+    SimulationError,
+    Task,
+    TaskError,
+    TaskInstance,
+    check_seed,
+)
+from icpi.tasks.sim import check_warnings, get_state
+
+#: simulation timestep, s (IRP)
+TIMESTEP = 0.001
+#: simulated time, s (IRP)
+DURATION = 4.0
+#: tip logging rate, Hz (IRP: every 10th step of 1 ms)
+LOG_RATE = 100.0
+#: IRP's start pose, rad (UR controller angles)
+START_POSE = np.deg2rad([0.0, -70.0, 150.0, -170.0, -90.0, 0.0])
+#: the two joints theta moves (0-based: elbow, wrist 1)
+MOVED_JOINTS = (2, 3)
+#: move-j acceleration of the leading joint, rad/s^2 (IRP)
+ACCELERATION = 10.0
+
+#: rope links (IRP's 25 nodes), rope width m (IRP)
+ROPE_LINKS = 25
+ROPE_WIDTH = 0.02
+#: linear density of the rope, kg/m (our choice: a soft 2 cm rope; IRP varied it)
+ROPE_LINEAR_DENSITY = 0.1
+#: per-joint bending stiffness N m/rad, scaled with density as in IRP
+ROPE_STIFFNESS = 0.01 / 0.015 * ROPE_LINEAR_DENSITY
+#: per-joint damping N m s/rad: 10x IRP's per-density value. With IRP's value the chain's
+#: out-of-plane mode grew from the arm's ~1e-5 m servo deflection to 0.1-0.28 m of drift on fast
+#: swings; at 3x and 5x some swings of a 4x6x6 theta grid still drifted 0.17-0.21 m; at 10x the
+#: worst of that grid drifted 7 mm (measured, rod 0.65 m, rope 1.3 m).
+ROPE_DAMPING = 10 * 0.005 / 0.015 * ROPE_LINEAR_DENSITY
+#: rod (IRP's stick): capsule radius m, mass kg
+ROD_RADIUS = 0.01
+ROD_MASS = 0.1
+#: air (IRP's MuJoCo options): density kg/m^3, dynamic viscosity Pa s
+AIR_DENSITY = 1.2
+AIR_VISCOSITY = 2e-5
+#: arm base orientation (w, x, y, z): +90 deg about world z, so the swing is in world Y-Z
+BASE_QUAT = (float(np.sqrt(0.5)), 0.0, 0.0, float(np.sqrt(0.5)))
+
+POLICY_SPACE = PolicySpace(
+    names=("speed", "elbow_offset", "wrist1_offset"),
+    units=("rad/s", "rad", "rad"),
+    # IRP: speed 1.0-3.14 rad/s; joint 2 offset -180..-60 deg; joint 3 offset -120..+60 deg
+    low=np.array([1.0, -np.pi, -2.0 * np.pi / 3.0]),
+    high=np.array([3.14, -np.pi / 3.0, np.pi / 3.0]),
+)
+
+
+@dataclass(frozen=True)
+class Swing:
+    """One simulated swing, logged at ``LOG_RATE``. Positions are world coordinates, m."""
+
+    times: np.ndarray  #: (T,) s
+    tip: np.ndarray  #: (T, 3) rope tip (end of the last link)
+    rod_tip: np.ndarray  #: (T, 3) rod tip (the rope's anchor)
+    nodes: np.ndarray  #: (T, ROPE_LINKS + 1, 3) rope joints from the anchor to the tip
+    joints: np.ndarray  #: (T, 6) arm joint angles, rad
+    q_ref: np.ndarray  #: (T, 6) commanded joint angles, rad
+    plane_x: float  #: x of the swing plane (rod tip at rest), m
+
+    @property
+    def states(self) -> np.ndarray:
+        """Tip in the swing plane, (T, 2) = (Y, Z), m: the task state s_t."""
+        return self.tip[:, 1:3]
+
+    @property
+    def out_of_plane(self) -> float:
+        """Largest |x - plane_x| of the rope tip, m."""
+        return float(np.max(np.abs(self.tip[:, 0] - self.plane_x)))
+
+    @property
+    def rope_length(self) -> np.ndarray:
+        """Rope length along its nodes at each log time, (T,) m."""
+        return np.linalg.norm(np.diff(self.nodes, axis=1), axis=2).sum(axis=1)
+
+
+def _f(x: float) -> str:
+    return f"{x:.9g}"
+
+
+def rope_swing_mjcf(rod_length: float, rope_length: float, timestep: float = TIMESTEP) -> str:
+    """MJCF of the UR5e with rod and rope, lengths in m, timestep in s."""
+    link = rope_length / ROPE_LINKS
+    mass = ROPE_LINEAR_DENSITY * link
+    rope = f'<site name="rope_tip" pos="0 0 {_f(link)}" size="0.006"/>'
+    for i in reversed(range(ROPE_LINKS)):
+        rope = (
+            f'<body name="rope{i}" pos="0 0 {_f(rod_length if i == 0 else link)}">'
+            f'<joint name="rope{i}" type="ball" stiffness="{_f(ROPE_STIFFNESS)}" '
+            f'damping="{_f(ROPE_DAMPING)}"/>'
+            f'<geom type="capsule" fromto="0 0 0 0 0 {_f(link)}" size="{_f(ROPE_WIDTH / 2)}" '
+            f'mass="{_f(mass)}" rgba="0.8 0.25 0.1 1"/>'
+            f'<site name="node{i}" size="0.004"/>{rope}</body>'
+        )
+    # the rod lies along the flange axis (IRP's stick along the tool axis), held rigidly
+    tool = (
+        f'<body name="rod" gravcomp="1">'
+        f'<geom type="capsule" fromto="0 0 0 0 0 {_f(rod_length)}" size="{_f(ROD_RADIUS)}" '
+        f'mass="{_f(ROD_MASS)}" rgba="0.16 0.65 0.16 1"/>'
+        f'<site name="rod_tip" pos="0 0 {_f(rod_length)}" size="0.006"/>{rope}</body>'
+    )
+    arm = ur5e.arm_body_xml(tool, (0.0, 0.0, 0.0), BASE_QUAT)
+    sensors = (
+        '<framepos objtype="site" objname="rope_tip"/>'
+        '<framepos objtype="site" objname="rod_tip"/>'
+        + "".join(f'<framepos objtype="site" objname="node{i}"/>' for i in range(ROPE_LINKS))
+        + "".join(f'<jointpos joint="{n}"/>' for n in ur5e.JOINT_NAMES)
+    )
+    return (
+        '<mujoco model="rope_swing"><compiler angle="radian"/>'
+        f'<option timestep="{_f(timestep)}" integrator="Euler" '
+        f'density="{_f(AIR_DENSITY)}" viscosity="{_f(AIR_VISCOSITY)}">'
+        '<flag contact="disable"/></option>'
+        f"<worldbody>{arm}</worldbody>"
+        f"{ur5e.actuator_xml()}<sensor>{sensors}</sensor></mujoco>"
+    )
+
+
+def commanded_path(theta: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """q_ref (rad) and qdot_ref (rad/s) at `times` (s) for theta = (speed, d_q2, d_q3)."""
+    end = START_POSE.copy()
+    end[MOVED_JOINTS[0]] += theta[1]
+    end[MOVED_JOINTS[1]] += theta[2]
+    q, qdot, _ = ur5e.movej_profile(START_POSE, end, float(theta[0]), ACCELERATION, times)
+    return q, qdot
+
+
+class RopeSwingSim:
+    """A compiled rope-swing model for one (rod, rope) pair; `swing(theta)` simulates one swing."""
+
+    def __init__(
+        self,
+        rod_length: float,
+        rope_length: float,
+        timestep: float = TIMESTEP,
+        duration: float = DURATION,
+    ) -> None:
+        for name, value in (("rod_length", rod_length), ("rope_length", rope_length)):
+            if not (np.isfinite(value) and value > 0):
+                raise TaskError(f"{name} must be a positive length in metres, got {value!r}")
+        steps_per_log = 1.0 / (LOG_RATE * timestep)
+        if abs(steps_per_log - round(steps_per_log)) > 1e-9 or steps_per_log < 1:
+            raise ValueError(f"timestep {timestep} s must divide the log period {1 / LOG_RATE} s")
+        self.rod_length = float(rod_length)
+        self.rope_length = float(rope_length)
+        self.timestep = float(timestep)
+        self.every = int(round(steps_per_log))
+        self.nstep = int(round(duration / timestep))
+        self.model = mujoco.MjModel.from_xml_string(
+            rope_swing_mjcf(rod_length, rope_length, timestep)
+        )
+        self.data = mujoco.MjData(self.model)
+        self.data.qpos[:6] = START_POSE  # rope joints at identity: hanging straight down
+        self.data.ctrl[:6] = START_POSE
+        mujoco.mj_forward(self.model, self.data)
+        self.initial_state = get_state(self.model, self.data)
+        self.plane_x = float(self.data.site("rod_tip").xpos[0])
+        # sensor layout: tip (3), rod tip (3), nodes (3 x ROPE_LINKS), arm joints (6)
+        self._n_nodes = 3 * ROPE_LINKS
+
+    def controls(self, theta: np.ndarray) -> np.ndarray:
+        """Open-loop controls per step (nstep+1 x 12), see `ur5e.actuator_xml`."""
+        times = np.arange(self.nstep + 1) * self.timestep
+        return ur5e.servo_controls(*commanded_path(theta, times))
+
+    def swing(self, theta: np.ndarray) -> Swing:
+        """Simulate theta = (speed rad/s, elbow offset rad, wrist-1 offset rad) for the duration.
+
+        Raises SimulationError naming the MuJoCo warning if the simulation went unstable.
+        """
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (3,) or not np.all(np.isfinite(theta)):
+            raise TaskError(f"theta must be 3 finite numbers, got {theta!r}")
+        control = self.controls(theta)
+        # sensors are evaluated before each step's integration: sample k is at t = k * dt;
+        # nstep + 1 steps give samples t = 0 .. duration inclusive
+        n = control.shape[0]
+        states, sensors = mj_rollout.rollout(
+            self.model, self.data, self.initial_state[None, :], control[None, :, :]
+        )
+        check_warnings(self.data, f"rope swing theta={theta.tolist()}")
+        expected = self.initial_state[0] + self.timestep * np.arange(1, n + 1)
+        if not np.allclose(states[0, :, 0], expected, rtol=0.0, atol=0.25 * self.timestep):
+            raise SimulationError(f"rope swing theta={theta.tolist()}: MuJoCo stopped stepping")
+        log = sensors[0, :: self.every]
+        if not np.all(np.isfinite(log)):
+            raise SimulationError(f"rope swing theta={theta.tolist()}: non-finite sensor values")
+        times = np.arange(n)[:: self.every] * self.timestep
+        tip = log[:, 0:3]
+        nodes = log[:, 6 : 6 + self._n_nodes].reshape(len(times), ROPE_LINKS, 3)
+        return Swing(
+            times=times,
+            tip=tip,
+            rod_tip=log[:, 3:6],
+            nodes=np.concatenate([nodes, tip[:, None, :]], axis=1),
+            joints=log[:, 6 + self._n_nodes : 12 + self._n_nodes],
+            q_ref=control[:: self.every, :6],
+            plane_x=self.plane_x,
+        )
+
+
+def closest_approach(
+    states: np.ndarray, times: np.ndarray, goal: np.ndarray
+) -> tuple[float, float, np.ndarray]:
+    """min over t of ||s_t - goal|| along the logged path (paper Eq. 3).
+
+    The path is taken piecewise linear between the 100 Hz samples (as IRP rasterised the tip
+    path into a drawn trajectory), so a fast tip (up to ~6 m/s, 6 cm between samples) cannot
+    slip past the goal between two samples. Returns (distance m, t* s, s_t* (2,) m).
+    """
+    a, b = states[:-1], states[1:]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    u = np.clip(np.einsum("ij,ij->i", goal - a, ab) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    points = a + u[:, None] * ab
+    dist = np.linalg.norm(points - goal, axis=1)
+    k = int(np.argmin(dist))
+    t_star = float(times[k] + u[k] * (times[k + 1] - times[k]))
+    return float(dist[k]), t_star, points[k]
+
+
+@dataclass
+class RopeSwingInstance(TaskInstance):
+    """One rope-swing task: rod and rope lengths (m) and a goal in the swing plane (m)."""
+
+    task: Task
+    seed: int
+    tau: dict[str, float]
+    goal: np.ndarray
+
+    @cached_property
+    def sim(self) -> RopeSwingSim:
+        return RopeSwingSim(self.tau["rod_length"], self.tau["rope_length"])
+
+    def rollout(self, theta: object) -> Rollout:
+        requested, executed, clipped = self.task.space.check(theta)
+        swing = self.sim.swing(executed)
+        states = swing.states
+        cost, t_star, closest = closest_approach(states, swing.times, self.goal)
+        return Rollout(
+            theta=executed,
+            requested_theta=requested,
+            clipped=clipped,
+            states=states,
+            times=swing.times,
+            goal=self.goal.copy(),
+            error=closest - self.goal,
+            cost=cost,
+            info={
+                "t_star": t_star,
+                "out_of_plane_m": swing.out_of_plane,
+                "rope_length_change": float(
+                    np.max(np.abs(swing.rope_length - self.sim.rope_length)) / self.sim.rope_length
+                ),
+            },
+        )
+
+
+class _RopeSwingBase(Task):
+    space = POLICY_SPACE
+    # the centre of IRP's action box ([0.5, 0.5, 0.5] in its normalised actions)
+    theta_0 = 0.5 * (POLICY_SPACE.low + POLICY_SPACE.high)
+    state_dim = 2
+    version = (
+        f"rope-1 mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, "
+        f"Euler {TIMESTEP * 1e3:g} ms, {DURATION:g} s"
+    )
+
+
+class RopeSwingTask(_RopeSwingBase):
+    """`rope-swing`: fixed goal, hidden rod length tau_r and rope length tau_l (Sec. 3.1.3)."""
+
+    name = "rope-swing"
+    goal_conditioned = False
+    #: hidden parameter ranges, m (see the module docstring for why)
+    ROD_RANGE = (0.4, 0.6)
+    ROPE_RANGE = (0.8, 1.2)
+    #: the fixed goal (Y, Z) in the swing plane, m
+    GOAL = np.array([-1.2, 0.9])
+
+    def sample(self, seed: int) -> RopeSwingInstance:
+        seed = check_seed(seed)
+        rng = np.random.default_rng([seed, 3])
+        rod = float(rng.uniform(*self.ROD_RANGE))
+        rope = float(rng.uniform(*self.ROPE_RANGE))
+        return RopeSwingInstance(
+            task=self,
+            seed=seed,
+            tau={"rod_length": rod, "rope_length": rope},
+            goal=self.GOAL.copy(),
+        )
+
+
+class RopeSwingGoalTask(_RopeSwingBase):
+    """`rope-swing-gc`: fixed rod and rope, goal tau_g drawn from reachable goals (Sec. 3.1.4)."""
+
+    name = "rope-swing-gc"
+    goal_conditioned = True
+    ROD_LENGTH = 0.48  #: m, IRP's stick
+    ROPE_LENGTH = 1.0  #: m
+
+    def sample(self, seed: int) -> RopeSwingInstance:
+        seed = check_seed(seed)
+        rng = np.random.default_rng([seed, 4])
+        goal = np.array(REACHABLE_GOALS[int(rng.integers(len(REACHABLE_GOALS)))], dtype=float)
+        return RopeSwingInstance(
+            task=self,
+            seed=seed,
+            tau={
+                "rod_length": self.ROD_LENGTH,
+                "rope_length": self.ROPE_LENGTH,
+                "goal_y": float(goal[0]),
+                "goal_z": float(goal[1]),
+            },
+            goal=goal,
+        )
+
+
+def sweep_thetas(n_speed: int, n_offset: int) -> np.ndarray:
+    """A full grid over the policy box: n_speed speeds x n_offset x n_offset joint offsets."""
+    lo, hi = POLICY_SPACE.low, POLICY_SPACE.high
+    axes = [np.linspace(lo[0], hi[0], n_speed)] + [
+        np.linspace(lo[i], hi[i], n_offset) for i in (1, 2)
+    ]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def reachable_goals(
+    paths: list[np.ndarray], cell: float = 0.05, tol: float = 0.01, min_hits: int = 3
+) -> np.ndarray:
+    """Goal candidates the swept tip paths actually pass (IRP chose its goals the same way).
+
+    `paths` are tip paths (T x 2, m) from a sweep over theta. A goal is the centre of a square
+    grid cell of side `cell` (m, on a grid aligned with multiples of `cell`) that at least
+    `min_hits` different swings pass within `tol` (m) of, the paths taken piecewise linear
+    between samples as in `closest_approach`. Returns the goals (n x 2, m), sorted.
+    """
+    from scipy.spatial import cKDTree
+
+    every = np.concatenate(paths)
+    lo = np.floor(every.min(axis=0) / cell) * cell + cell / 2
+    hi = np.ceil(every.max(axis=0) / cell) * cell
+    gy, gz = np.meshgrid(np.arange(lo[0], hi[0], cell), np.arange(lo[1], hi[1], cell))
+    centres = np.column_stack([gy.ravel(), gz.ravel()])
+    tree = cKDTree(centres)
+    hits = np.zeros(len(centres), dtype=int)
+    for path in paths:
+        # densify each segment to <= tol / 4 so a ball query of radius tol sees the polyline
+        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        n = np.maximum(1, np.ceil(seg / (tol / 4)).astype(int))
+        dense = np.concatenate(
+            [
+                path[i]
+                + np.linspace(0.0, 1.0, n[i], endpoint=False)[:, None] * (path[i + 1] - path[i])
+                for i in range(len(seg))
+            ]
+            + [path[-1:]]
+        )
+        near = np.unique(
+            np.concatenate([np.asarray(h, dtype=int) for h in tree.query_ball_point(dense, tol)])
+        )
+        hits[near] += 1
+    goals = np.round(centres[hits >= min_hits], 6)
+    return goals[np.lexsort((goals[:, 1], goals[:, 0]))]
+
+
+def sweep_reachable_goals(
+    rod_length: float = 0.48,
+    rope_length: float = 1.0,
+    n_speed: int = 6,
+    n_offset: int = 9,
+    **kwargs: float,
+) -> np.ndarray:
+    """Regenerate `REACHABLE_GOALS`: sweep theta on a grid, keep the goals the tip passes.
+
+    ``python -c "from icpi.tasks.rope_swing import sweep_reachable_goals as s; print(s())"``
+    (486 swings, a few minutes on one core). `kwargs` go to `reachable_goals`.
+    """
+    sim = RopeSwingSim(rod_length, rope_length)
+    paths = [sim.swing(theta).states for theta in sweep_thetas(n_speed, n_offset)]
+    return reachable_goals(paths, **kwargs)
+
+
+#: placeholder until the sweep is run
+REACHABLE_GOALS: tuple[tuple[float, float], ...] = ((-1.2, 0.9),)
