@@ -170,3 +170,42 @@ def test_a_dataset_of_another_task_is_refused():
 def test_an_empty_history_is_refused():
     with pytest.raises(MethodError, match="at least one rollout"):
         ICPI(linear_task_dataset(), ScriptedModel(["0 0 0"])).propose(LinearTask(), [], seed=0)
+
+
+def test_the_prompt_from_a_hand_built_dataset_byte_for_byte():
+    # examples at increasing distance from the query along theta_0; k = 3 drops the farthest
+    query_theta, query_error = np.array([-0.016, 0.269, 0.780]), np.array([-0.155, -0.004])
+    theta = np.array([query_theta + [0.1 * j, 0, 0] for j in (2, 4, 1, 3)])
+    error = np.tile(query_error, (4, 1))
+    delta = np.array([[0.02, 0.0, -0.1], [0.04, 0.0, -0.2], [0.01, -0.0004, 0.3], [0.03, 1, 2]])
+    dataset = make_dataset(theta, error, delta)
+    best = rollout_at(query_theta, query_error)
+    prompt, record = ICPI(dataset, ScriptedModel(["0 0 0"]), k=3).prompt_for(LinearTask(), [best])
+    assert prompt == (
+        "You are a pattern generator machine. I will give you a series of patterns with INPUTS "
+        "and OUTPUTS as examples. Then you will receive a new INPUTS, and you have to generate "
+        "OUTPUTS following the pattern that appears in the data.\n\n"
+        "Patterns are provided per-line as: INPUTS;OUTPUTS\n\n"
+        "Only reply with an estimate for the OUTPUTS. OUTPUTS should be 3 values separated by "
+        "spaces.\n\n"
+        "0.284 0.269 0.780 -0.155 -0.004;0.030 1.000 2.000\n"
+        "0.184 0.269 0.780 -0.155 -0.004;0.020 0.000 -0.100\n"
+        "0.084 0.269 0.780 -0.155 -0.004;0.010 0.000 0.300\n\n"
+        "-0.016 0.269 0.780 -0.155 -0.004;"
+    )
+    assert record["neighbours"] == [3, 0, 2]
+
+
+def rollout_at(theta, error):
+    from icpi.tasks.base import Rollout
+
+    return Rollout(
+        theta=theta,
+        requested_theta=theta,
+        clipped=False,
+        states=np.zeros((1, 2)),
+        times=np.zeros(1),
+        goal=np.zeros(2),
+        error=error,
+        cost=0.5,
+    )
