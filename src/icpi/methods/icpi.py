@@ -5,13 +5,18 @@ Query: the best rollout so far, v = [theta_best, e_best]. Its k = 20 nearest dat
 distance (nearest last, Sec. 4.3); the model's reply is delta_theta, and
 theta_next = clip(theta_best + delta_theta) to the policy bounds.
 
-Malformed replies (rules in `icpi.methods.prompt`): the first attempt is greedy; up to
-`retries` more attempts sample at `retry_temperature` (default 0.7) with a seed derived from
-(episode seed, len(history), attempt), so a retry can answer differently and a replayed run
-asks the same questions. When every attempt fails the proposal falls back to
-delta_theta ~ N(0, (fallback_fraction * (theta_max - theta_min))^2) per parameter (default
-1 % of the bound width), drawn from `episode_rng`; `info["fallback"]` is then true. A model
-that cannot answer at all (`LLMError`) is not a malformed reply: it propagates.
+Malformed replies (rules in `icpi.methods.prompt`): the first attempt is greedy (or at
+`temperature`, when set above 0); up to `retries` (default 3) more attempts sample at
+`retry_temperature` (default 0.7) with a seed derived from (episode seed, len(history),
+attempt), so a retry can answer differently and a replayed run asks the same questions. When
+every attempt fails the proposal falls back to delta_theta ~ N(0, (fallback_fraction *
+(theta_max - theta_min))^2) per parameter (default 1 % of the bound width), drawn from
+`episode_rng`; `info["fallback"]` is then true. A model that cannot answer at all
+(`LLMError`) is not a malformed reply: it propagates.
+
+Note: with greedy decoding the proposal depends on the history only through the best rollout,
+so a proposal that does not improve is proposed again next iteration (as for KNN-5 and
+Lin. KNN-20); the paper does not say how it decoded.
 """
 
 from __future__ import annotations
