@@ -120,3 +120,22 @@ def test_display_names_follow_the_paper():
     assert display_name("lin-knn-20") == "Lin. KNN-20"
     assert display_name("random-shooting") == "Rand. Shooting"
     assert display_name("icpi", "embedded") == "ICPI (embedded)"
+
+
+class BrokenStartTask(FakeTask):
+    name = "broken-start"
+    theta_0 = FakeTask.space.high.copy()  # the fake simulation fails there
+
+
+def test_an_episode_whose_start_fails_has_no_result_and_is_counted(tmp_path):
+    records = run(
+        tmp_path, {"halfway": HalfwayMethod()}, instances=(0, 1), tasks=(BrokenStartTask,)
+    )
+    assert [r["iteration"] for r in records] == [0, 0]
+    assert all(r["failed"] and r["best_cost"] is None for r in records)
+    summary = summarise(records, iterations=4)
+    cell = summary.cells[(("halfway", None), "broken-start")]
+    assert (cell.n, cell.failed, cell.no_result) == (0, 2, 2) and cell.text() == "-"
+    assert "2 without result" in markdown_table(summary)
+    _, files, _ = write_report(tmp_path)
+    assert files.plot.is_file()

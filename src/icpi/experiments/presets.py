@@ -1,9 +1,12 @@
 """Named benchmark settings for `icpi benchmark --preset NAME`.
 
 Budget of ``quickstart`` on 2 CPU cores: 2 tasks x 3 instances x 5 methods x (1 + 10)
-rollouts = 330 rollouts, of which 2 x 3 x 10 = 60 are ICPI proposals at about 4 s each with
-the embedded model (research notes Sec. 2), i.e. about 4 minutes of LLM time plus the
-rollouts; the target is under 10 minutes in all.
+rollouts = 330 rollouts (about 0.1 s each for the slide tasks, measured) and 2 x 3 x 10 = 60
+ICPI proposals. A proposal is one embedded-model query of about 4 s on an idle machine
+(research notes Sec. 2) when the reply parses; each retry after an unparsable reply adds a
+query (up to 4 were measured). With one query per proposal the preset takes about 5 minutes;
+it stays under 10 minutes only while retries stay rare, so check it after changing the
+prompt or the model.
 """
 
 from __future__ import annotations
