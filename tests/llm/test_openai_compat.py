@@ -28,7 +28,9 @@ class FakeServer:
             def do_POST(self):  # noqa: N802 - http.server's name
                 length = int(self.headers.get("Content-Length", 0))
                 request = json.loads(self.rfile.read(length))
-                outer.requests.append({"path": self.path, **request})
+                outer.requests.append(
+                    {"path": self.path, "auth": self.headers.get("Authorization"), **request}
+                )
                 body = (
                     outer.body
                     if outer.body is not None
@@ -104,6 +106,7 @@ def test_base_url_and_key_come_from_the_environment(server, monkeypatch):
     model = make_model("openai:gemma")
     assert model.complete("x") == " 0.004 -0.011 -0.060"
     assert server.requests[0]["model"] == "gemma"
+    assert server.requests[0]["auth"] == "Bearer sk-test"
 
 
 def test_make_model_takes_the_url_after_the_at_sign(server):

@@ -35,6 +35,8 @@ THREADS_ENV = "ICPI_LLM_THREADS"
 DEFAULT_THREADS = 2
 #: context window (tokens); an ICPI prompt with k = 20 examples is ~1,000 tokens
 DEFAULT_CONTEXT = 4096
+#: host memory (MiB) for cached prompt states beyond the one in the context
+CACHE_RAM_MIB = 512
 #: top_k used when sampling at a positive temperature (llama.cpp's default)
 SAMPLING_TOP_K = 40
 
@@ -95,6 +97,9 @@ def _server(path: Path, threads: int, n_ctx: int) -> tuple[object, threading.Loc
             params.cpuparams.n_threads = threads
             params.cpuparams_batch.n_threads = threads
             params.cache_prompt = True
+            # host-memory copies of earlier prompts' states (~20 MB per 1,000-token prompt);
+            # llama.cpp's default of 8 GiB is too much for a shared 24 GiB machine
+            params.cache_ram_mib = CACHE_RAM_MIB
             params.warmup = False
             params.verbosity = -1
             try:
