@@ -153,16 +153,20 @@ def benchmark_command(
         list[str] | None, typer.Option("--task", "-t", help="Task to run (repeat for more).")
     ] = None,
     instances: Annotated[
-        int | None, typer.Option(help="Number N of held-out instances (seeds S..S+N-1).")
+        int | None,
+        typer.Option(help="Held-out instances N, seeds S..S+N-1 (default 3, or the preset's)."),
     ] = None,
     first_instance: Annotated[int, typer.Option(help="Seed S of the first held-out instance.")] = 0,
-    iterations: Annotated[int | None, typer.Option(help="Iterations K after theta_0.")] = None,
+    iterations: Annotated[
+        int | None, typer.Option(help="Iterations K after theta_0 (default 10, or the preset's).")
+    ] = None,
     methods: Annotated[
         list[str] | None,
         typer.Option("--methods", "-m", help="Methods, comma-separated (default: all)."),
     ] = None,
     model: Annotated[
-        str | None, typer.Option(help="LLM spec: embedded | openai:MODEL | openai:MODEL@URL.")
+        str | None,
+        typer.Option(help="LLM spec: embedded (default) | openai:MODEL | openai:MODEL@URL."),
     ] = None,
     out: Annotated[
         Path | None,
