@@ -6,10 +6,13 @@ whether a sampled instance is solvable (tests).
 
 Scheme:
 1. Coarse grid: `grid_points` evenly spaced values per parameter over the policy bounds
-   (endpoints included), every combination rolled out (grid_points ** dim rollouts).
+   (endpoints included), every combination rolled out (grid_points ** dim rollouts). The
+   default, 3, is odd so the middle of the bounds is on the grid: for the slide tasks that is
+   the straight push (angle 0), which an even grid misses, and Gauss-Newton cannot climb back
+   from an off-centre hit (the reach falls 30 % within 0.12 rad of it).
 2. Refinement: projected Gauss-Newton on the rollout's error vector e = s_t - tau_g
-   (Sec. 4.2; cost = ||e||) in bound-normalised coordinates, with forward-difference
-   Jacobians (step `fd_step` of each parameter's range, dim rollouts) and a backtracking line
+   (Sec. 4.2; cost = ||e||) in bound-normalised coordinates, with central-difference
+   Jacobians (step `fd_step` of each parameter's range, 2 dim rollouts) and a backtracking line
    search, started from each of the `refine` best grid points in turn, at most
    `max_rollouts_per_start` rollouts each. Gauss-Newton on e uses the direction of the miss,
    which a derivative-free simplex on ||e|| spends many rollouts rediscovering (Nelder-Mead
@@ -97,7 +100,7 @@ class _Evaluator:
 def _gauss_newton(ev: _Evaluator, x0: np.ndarray, budget: int, fd_step: float) -> None:
     """Projected Gauss-Newton on the error vector in [0, 1]^dim, within `budget` rollouts.
 
-    Forward-difference Jacobian (stepping inwards at a bound), minimum-norm least-squares step
+    Central-difference Jacobian (one-sided at a bound), minimum-norm least-squares step
     (the slide tasks have more parameters than error components), bounds handled by freezing
     the parameters the step would push out, backtracking line search (halving, 4 tries).
     """
@@ -106,13 +109,17 @@ def _gauss_newton(ev: _Evaluator, x0: np.ndarray, budget: int, fd_step: float) -
     x = np.asarray(x0, dtype=float).copy()
     e = ev.error(x)
     c = float(np.linalg.norm(e))
-    while ev.n + dim + 1 <= stop:
+    while ev.n + 2 * dim + 1 <= stop:
         jac = np.empty((e.size, dim))
         for i in range(dim):
-            h = fd_step if x[i] + fd_step <= 1.0 else -fd_step
-            xi = x.copy()
-            xi[i] += h
-            jac[:, i] = (ev.error(xi) - e) / h
+            # central differences (one-sided at a bound): a forward difference across a kink
+            # of a symmetric task (e.g. |angle| at a straight push) invents a slope
+            lo, hi = max(x[i] - fd_step, 0.0), min(x[i] + fd_step, 1.0)
+            xl, xh = x.copy(), x.copy()
+            xl[i], xh[i] = lo, hi
+            el = e if lo == x[i] else ev.error(xl)
+            eh = e if hi == x[i] else ev.error(xh)
+            jac[:, i] = (eh - el) / (hi - lo)
         free = np.ones(dim, dtype=bool)
         step = np.zeros(dim)
         for _ in range(dim):
@@ -146,7 +153,7 @@ def _gauss_newton(ev: _Evaluator, x0: np.ndarray, budget: int, fd_step: float) -
 def brute_force(
     instance: TaskInstance,
     *,
-    grid_points: int = 4,
+    grid_points: int = 3,
     refine: int = 3,
     tol: float = 0.005,
     max_rollouts_per_start: int = 60,

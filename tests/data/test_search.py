@@ -1,0 +1,98 @@
+"""The brute-force theta* search, on analytic tasks whose answer is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from icpi.data.search import SearchResult, brute_force
+from icpi.tasks.base import PolicySpace, Rollout, SimulationError, Task, TaskInstance
+
+
+class _Analytic(Task):
+    """A 3-parameter task whose outcome is a known smooth map of theta (no simulation)."""
+
+    name = "analytic"
+    goal_conditioned = True
+    space = PolicySpace(
+        names=("a", "b", "c"),
+        units=("rad", "m", "s"),
+        low=np.array([-1.0, 0.0, 0.5]),
+        high=np.array([1.0, 2.0, 5.0]),
+    )
+    theta_0 = np.array([0.0, 1.0, 2.75])
+
+    def sample(self, seed: int) -> _AnalyticInstance:
+        return _AnalyticInstance(self, seed, np.array([0.3, -0.2]))
+
+
+class _AnalyticInstance(TaskInstance):
+    def __init__(self, task: _Analytic, seed: int, goal: np.ndarray, fail_if=None) -> None:
+        self.task, self.seed, self.goal, self.tau = task, seed, goal, {}
+        self.fail_if = fail_if
+        self.calls = 0
+
+    @staticmethod
+    def outcome(theta: np.ndarray) -> np.ndarray:
+        a, b, c = theta
+        # nonlinear, with a 1-D family of solutions like the slide tasks (3 params, 2 outputs)
+        return np.array([b**2 / c + 0.1 * np.cos(3 * a), np.sin(a) * b])
+
+    def rollout(self, theta: object) -> Rollout:
+        requested, clipped, was_clipped = self.task.space.check(theta)
+        self.calls += 1
+        if self.fail_if is not None and self.fail_if(clipped):
+            raise SimulationError("forced failure")
+        s = self.outcome(clipped)
+        error = s - self.goal
+        return Rollout(
+            theta=clipped,
+            requested_theta=requested,
+            clipped=was_clipped,
+            states=s[None, :],
+            times=np.zeros(1),
+            goal=self.goal,
+            error=error,
+            cost=float(np.linalg.norm(error)),
+        )
+
+
+def test_finds_a_solution_within_tolerance_and_counts_rollouts() -> None:
+    task = _Analytic()
+    inst = task.sample(0)
+    result = brute_force(inst, tol=1e-4)
+    assert isinstance(result, SearchResult)
+    assert result.solved and result.cost < 1e-4
+    assert result.n_rollouts == inst.calls
+    assert result.n_rollouts > 27  # the 3^3 grid does not contain an exact solution
+    np.testing.assert_allclose(inst.outcome(result.theta), inst.goal, atol=1e-4)
+    assert np.all(result.theta >= task.space.low) and np.all(result.theta <= task.space.high)
+    assert result.rollout is not None and result.rollout.cost == result.cost
+
+
+def test_unreachable_goal_returns_the_best_rollout_unsolved() -> None:
+    task = _Analytic()
+    inst = _AnalyticInstance(task, 0, np.array([50.0, 0.0]))  # b^2 / c <= 8 within bounds
+    result = brute_force(inst, tol=1e-3, max_rollouts_per_start=30)
+    assert not result.solved
+    # the best the bounds allow is b = 2, c = 0.5, a = 0: 8 + 0.1
+    np.testing.assert_allclose(result.theta[1:], [2.0, 0.5], atol=1e-6)
+    assert result.cost == pytest.approx(50.0 - 8.1, abs=0.01)
+
+
+def test_failed_rollouts_are_counted_not_fatal() -> None:
+    task = _Analytic()
+    inst = _AnalyticInstance(task, 0, np.array([0.3, -0.2]), fail_if=lambda th: th[0] > 0.5)
+    result = brute_force(inst, tol=1e-4)
+    assert result.failures > 0 and result.solved
+    all_fail = _AnalyticInstance(task, 0, np.array([0.3, -0.2]), fail_if=lambda th: True)
+    with pytest.raises(SimulationError, match="every one"):
+        brute_force(all_fail, grid_points=2, refine=0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"), [({"grid_points": 1}, "grid_points"), ({"refine": -1}, "refine")]
+)
+def test_bad_arguments_are_refused(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        brute_force(_Analytic().sample(0), **kwargs)
