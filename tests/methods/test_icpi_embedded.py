@@ -19,6 +19,9 @@ def test_icpi_with_the_embedded_model_proposes_inside_the_bounds():
     proposal = ICPI(linear_task_dataset(), model, retries=1).propose(task, history, seed=0)
     assert np.all(proposal.theta >= task.theta_min) and np.all(proposal.theta <= task.theta_max)
     info = proposal.info
-    assert info["model"] == EmbeddedGemma.name and 1 <= info["attempts"] <= 2
+    assert (
+        info["model"] == f"embedded:gemma-3-270m-q4_k_m/threads={model.threads}"
+        and 1 <= info["attempts"] <= 2
+    )
     assert all(isinstance(r, str) for r in info["replies"])
     assert info["fallback"] == (len(info["parse_errors"]) == info["attempts"])

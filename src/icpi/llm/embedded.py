@@ -117,6 +117,10 @@ class EmbeddedGemma(LanguageModel):
     cache directory). `threads`: CPU threads (default ``$ICPI_LLM_THREADS``, then 2). `n_ctx`:
     context window in tokens.
 
+    The instance's `name` includes the thread count: greedy replies are deterministic for a
+    given thread count but can differ between thread counts (floating-point summation order),
+    e.g. a different reply at 1 and 2 threads on one ICPI prompt here.
+
     `last_timings` holds llama.cpp's timings of the latest call (milliseconds; ``cache_n`` is
     the number of prompt tokens reused from the prompt cache).
     """
@@ -139,6 +143,7 @@ class EmbeddedGemma(LanguageModel):
             raise LLMError(f"threads must be at least 1, got {threads}")
         self.path = gguf_path(model_dir)
         self.threads = int(threads)
+        self.name = f"{EmbeddedGemma.name}/threads={self.threads}"
         self.n_ctx = int(n_ctx)
         self._server, self._lock = _server(self.path, self.threads, self.n_ctx)
         self.last_timings: dict = {}
