@@ -163,3 +163,12 @@ def test_a_puck_that_never_stops_is_a_failure(tmp_path, monkeypatch) -> None:
     task = SlideTask()
     with pytest.raises(SimulationError, match="still moving"):
         task.instance(0.035, 0.0).rollout([0.0, 0.35, 0.5])
+
+
+def test_bad_explicit_instances_are_refused(slide: SlideTask, slide_gc: SlideGoalTask) -> None:
+    with pytest.raises(TaskError, match="radius"):
+        slide.instance(-0.01, 0.03)
+    with pytest.raises(TaskError, match="friction"):
+        slide.instance(0.03, float("nan"))
+    with pytest.raises(TaskError, match="goal"):
+        slide_gc.instance([0.5, np.inf])

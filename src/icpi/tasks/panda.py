@@ -142,17 +142,19 @@ def arm_xml(tool: Tool, base_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)) 
     )
 
 
-def actuator_xml() -> str:
+def actuator_xml(gain_scale: float = 1.0) -> str:
     """Position servo (ctrl = q_ref, rad) then velocity servo (ctrl = qdot_ref, rad/s) per joint.
 
-    Control vector layout: [q_ref (7), qdot_ref (7)].
+    Control vector layout: [q_ref (7), qdot_ref (7)]. `gain_scale` multiplies KP and KV (tests
+    use it to force an unstable simulation).
     """
     pos = "".join(
-        f'<position name="{j}_pos" joint="{j}" kp="{kp}" ctrlrange="{lo:.4f} {hi:.4f}"/>'
+        f'<position name="{j}_pos" joint="{j}" kp="{kp * gain_scale:g}" '
+        f'ctrlrange="{lo:.4f} {hi:.4f}"/>'
         for j, kp, lo, hi in zip(JOINT_NAMES, KP, Q_LOW, Q_HIGH, strict=True)
     )
     vel = "".join(
-        f'<velocity name="{j}_vel" joint="{j}" kv="{kv}"/>'
+        f'<velocity name="{j}_vel" joint="{j}" kv="{kv * gain_scale:g}"/>'
         for j, kv in zip(JOINT_NAMES, KV, strict=True)
     )
     return pos + vel

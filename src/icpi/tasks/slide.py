@@ -68,6 +68,7 @@ from icpi.tasks.base import (
     Rollout,
     SimulationError,
     Task,
+    TaskError,
     TaskInstance,
     check_seed,
 )
@@ -89,8 +90,8 @@ PUCK_HALF_HEIGHT = 0.01  #: m
 #: tip is `TOOL.contact_offset` lower, 4 mm above the table (it never touches the table)
 TOOL_TIP_HEIGHT = PUCK_HALF_HEIGHT
 PUCK_DENSITY = 1400.0  #: kg/m^3 (acetal)
-#: tool-puck Coulomb friction (steel on plastic)
-TOOL_PUCK_FRICTION = 0.2
+#: tool-puck contact dimension: 1 = frictionless (with friction the tool pushed the puck
+#: vertically and it hopped on the table, scattering the outcome)
 TOOL_PUCK_CONDIM = 1
 #: tool-puck contact: overdamped (time constant 5 ms, damping ratio 2), research notes Sec. 1
 TOOL_PUCK_SOLREF = (0.005, 2.0)
@@ -140,15 +141,8 @@ class SimOptions:
 def scene_xml(radius: float, friction: float, options: SimOptions = SimOptions()) -> str:
     """MJCF of the slide scene for a puck of `radius` (m) on a table of friction `friction`."""
     ox, oy = TABLE_ORIGIN
-    actuators = panda.actuator_xml()
-    if options.gain_scale != 1.0:
-        for kp in set(panda.KP) | set(panda.KV):
-            for attr in ("kp", "kv"):
-                actuators = actuators.replace(
-                    f'{attr}="{kp}"', f'{attr}="{kp * options.gain_scale}"'
-                )
+    actuators = panda.actuator_xml(options.gain_scale)
     mu = f"{friction:.8g} {friction:.8g} 0.005 0.0001 0.0001"
-    tp = f"{TOOL_PUCK_FRICTION} {TOOL_PUCK_FRICTION} 0.005 0.0001 0.0001"
     return f"""
 <mujoco model="slide">
   <compiler angle="radian" autolimits="true"/>
@@ -171,7 +165,7 @@ def scene_xml(radius: float, friction: float, options: SimOptions = SimOptions()
   </worldbody>
   <contact>
     <pair geom1="puck" geom2="table" condim="3" friction="{mu}"/>
-    <pair geom1="{panda.TOOL_GEOM}" geom2="puck" condim="{TOOL_PUCK_CONDIM}" friction="{tp}"
+    <pair geom1="{panda.TOOL_GEOM}" geom2="puck" condim="{TOOL_PUCK_CONDIM}"
           solref="{TOOL_PUCK_SOLREF[0]} {TOOL_PUCK_SOLREF[1]}"/>
   </contact>
   <actuator>{actuators}</actuator>
@@ -238,7 +232,7 @@ class PuckSlide:
         self.puck_qpos = np.array([self.model.jnt_qposadr[jid[n]] for n in jid])
         self.puck_dof = np.array([self.model.jnt_dofadr[jid[n]] for n in jid])
         self.dt = self.model.opt.timestep
-        # equilibrium height of the puck centre on the table (contact penetration included)
+        # the puck starts resting on the table (it settles ~30 um into the soft contact)
         self._puck_z = PUCK_HALF_HEIGHT
 
     def _world(self, p: np.ndarray) -> np.ndarray:
@@ -463,6 +457,12 @@ class SlideTask(_SlideBase):
 
     def instance(self, radius: float, friction: float, *, seed: int = 0) -> SlideInstance:
         """An instance with explicit hidden parameters (radius m, friction), for sweeps."""
+        if not (np.isfinite(radius) and 0.0 < radius < GC_APPROACH - TOOL.radius):
+            raise TaskError(
+                f"puck radius must be in (0, {GC_APPROACH - TOOL.radius:g}) m, got {radius!r}"
+            )
+        if not (np.isfinite(friction) and friction >= 0.0):
+            raise TaskError(f"friction must be a finite number >= 0, got {friction!r}")
         tau = {"radius": float(radius), "friction": float(friction)}
         scene = PuckSlide(radius, friction, self.options)
         return SlideInstance(self, seed, tau, SLIDE_GOAL.copy(), scene)
@@ -486,7 +486,9 @@ class SlideGoalTask(_SlideBase):
 
     def instance(self, goal: np.ndarray, *, seed: int = 0) -> SlideInstance:
         """An instance with an explicit goal (table-plane m)."""
-        goal = np.asarray(goal, dtype=float).reshape(2)
+        goal = np.asarray(goal, dtype=float).reshape(-1)
+        if goal.size != 2 or not np.all(np.isfinite(goal)):
+            raise TaskError(f"goal must be 2 finite table-plane coordinates (m), got {goal!r}")
         tau = {"goal_x": float(goal[0]), "goal_y": float(goal[1])}
         if not hasattr(self, "_scene"):
             self._scene = PuckSlide(GC_RADIUS, GC_FRICTION, self.options)
