@@ -213,8 +213,15 @@ class ArmKinematics:
         for _ in range(max_iter):
             pos, z = self.forward(q)
             e_pos = target - pos
-            e_rot = np.cross(z, axis)
-            err_norm = max(np.linalg.norm(e_pos), np.linalg.norm(e_rot))
+            # z x axis, written out (np.cross costs more than the kinematics here)
+            e_rot = np.array(
+                [
+                    z[1] * axis[2] - z[2] * axis[1],
+                    z[2] * axis[0] - z[0] * axis[2],
+                    z[0] * axis[1] - z[1] * axis[0],
+                ]
+            )
+            err_norm = np.sqrt(max(e_pos @ e_pos, e_rot @ e_rot))
             if err_norm < tol:
                 return q
             mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
