@@ -154,3 +154,18 @@ def test_an_unknown_spec_lists_the_accepted_forms(spec):
 def test_a_bad_url_is_refused():
     with pytest.raises(LLMError, match="not an http"):
         OpenAICompatible("m", "127.0.0.1:8080")
+
+
+@pytest.mark.llm
+def test_a_real_llama_cpp_server_gives_the_in_process_greedy_answer():
+    # xllamacpp's in-process server also listens on a local HTTP port: a real llama.cpp
+    # server, which must accept the extra sampling fields and answer the same greedy text
+    from icpi.llm.embedded import EmbeddedGemma
+
+    embedded = EmbeddedGemma()
+    url = str(embedded._server.listening_address).rstrip("/")
+    if not url.startswith("http"):
+        url = f"http://{url}"
+    remote = OpenAICompatible("gemma", f"{url}/v1", timeout=120, max_retries=0)
+    prompt = "a b c a b c a b c a b"
+    assert remote.complete(prompt, max_tokens=16) == embedded.complete(prompt, max_tokens=16)
