@@ -81,9 +81,22 @@ def test_rollout_result_is_complete(slide: SlideTask) -> None:
     assert info["tau"] == inst.tau
     assert info["sim_steps"] > 1000
     assert info["path_error_m"] < 1e-3
-    assert info["tool_line_error_m"] < 2e-3
+    assert info["tool_line_error_m"] < 1e-3
     assert info["tracking_error_rad"] < 0.01
     assert info["puck_moved"]
+
+
+@pytest.mark.parametrize("angle", [-0.464, 0.0, 0.464])
+def test_arm_tracks_the_fastest_push_within_a_millimetre(
+    slide: SlideTask, slide_gc: SlideGoalTask, angle: float
+) -> None:
+    """The arm (IK + spline + servos) keeps the tool on the paper's line while it pushes."""
+    for task in (slide, slide_gc):
+        info = task.sample(2).rollout([angle, 0.35, 0.5]).info
+        assert info["path_error_m"] < 1e-5  # the planned spline
+        assert info["tool_line_error_m"] < 1e-3  # the executed motion, until theta_t
+        assert info["tool_stop_error_m"] < 3e-3  # while decelerating, puck already gone
+        assert info["tracking_error_rad"] < 0.01
 
 
 def test_out_of_bounds_theta_is_clipped_and_recorded(slide: SlideTask) -> None:

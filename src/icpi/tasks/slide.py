@@ -208,7 +208,10 @@ class PushResult:
     times: np.ndarray  #: T
     sim_steps: int
     tracking_error: float  #: max |q - q_ref| during the push, rad
-    tool_line_error: float  #: max distance of the executed tool tip from the line, m
+    #: max distance of the executed tool contact centre from the line until t = theta_t, m
+    tool_line_error: float
+    #: the same during the final deceleration (theta_t, theta_t + CORNER_BLEND], m
+    tool_stop_error: float
     path_error: float  #: max distance of the planned (splined) tool tip from the line, m
     max_speed_ratio: float  #: max |qdot_ref| / vendor velocity limit
     contact: bool  #: whether the puck moved at all (> 1 mm)
@@ -354,21 +357,24 @@ class PuckSlide:
         q_act = full[1 : n_track + 1][:, lay.qpos(self.kin.qadr)]
         tracking = float(np.max(np.abs(q_act - q_ref[:n_track]))) if n_track else 0.0
         u = np.array([np.cos(angle), np.sin(angle)])
-        line_err = 0.0
+        line_err = stop_err = 0.0
         for k in range(0, n_track, stride):
             tip = self.kin.forward(q_act[k])[0]
             rel = tip[:2] - self._world(p0)[:2]
             along = np.clip(rel @ u, 0.0, distance)
-            line_err = max(
-                line_err,
-                float(np.linalg.norm(np.append(rel - along * u, tip[2] - TOOL_TIP_HEIGHT))),
-            )
+            err = float(np.linalg.norm(np.append(rel - along * u, tip[2] - TOOL_TIP_HEIGHT)))
+            # before the stop blend (t <= theta_t) vs during it, when the puck has left the tool
+            if (k + 1) * dt <= duration:
+                line_err = max(line_err, err)
+            else:
+                stop_err = max(stop_err, err)
         return PushResult(
             states=puck,
             times=full[idx, 0],
             sim_steps=steps,
             tracking_error=tracking,
             tool_line_error=line_err,
+            tool_stop_error=stop_err,
             path_error=path_error,
             max_speed_ratio=max_speed_ratio,
             contact=bool(np.linalg.norm(puck[-1] - puck[0]) > 1e-3),
@@ -414,6 +420,7 @@ class SlideInstance(TaskInstance):
                 "wall_time_s": wall,
                 "tracking_error_rad": result.tracking_error,
                 "tool_line_error_m": result.tool_line_error,
+                "tool_stop_error_m": result.tool_stop_error,
                 "path_error_m": result.path_error,
                 "max_joint_speed_ratio": result.max_speed_ratio,
                 "puck_moved": result.contact,
