@@ -51,6 +51,14 @@ moves through it, so contact is always made and the puck leaves along theta_a. T
 
 theta_0 (both tasks) = the middle of the bounds, (0 rad, 0.231 m, 2.75 s): a straight, slow
 push that leaves the puck well short of every goal.
+
+Measured (one core, shared): a rollout takes 33-70 ms (2-5k steps; ~10 ms of it is IK and the
+path check, the rest native stepping; a Python `mj_step` loop over the same controls was only
+~10 % slower here). Joint tracking error <= 5.6 mrad and tool deviation from the line
+<= 0.7 mm during the push at the fastest theta (0.7 m/s), <= 2 mm while braking after it.
+Known limit: the model does not enforce the Panda's joint *speed* limits; above ~0.48 m/s the
+joint speed references exceed them (by 1.47x at 0.7 m/s, reported as
+`info["max_joint_speed_ratio"]`).
 """
 
 from __future__ import annotations
