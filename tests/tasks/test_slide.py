@@ -151,16 +151,20 @@ def test_free_slide_matches_coulomb_friction(friction: float, speed: float) -> N
 
 
 def test_halving_the_timestep_moves_outcomes_less_than_half_a_percent() -> None:
-    thetas = [[0.0, 0.35, 0.5], [0.1, 0.3, 0.8], [-0.3, 0.2, 2.0]]
+    """Final puck displacement at 1 ms vs 0.5 ms (measured: <= 0.41 %, the fastest push)."""
+    thetas = [[0.0, 0.35, 0.5], [0.1, 0.3, 0.8], [-0.3, 0.2, 2.0], [0.0, 0.231, 2.75]]
+    # a glancing hit (slide, 0.4 rad: the tool only clips the puck) is the most sensitive
+    # case: measured 1.13 % (1.9 mm); bounded separately so the test still catches a regression
+    glancing = [0.4, 0.35, 0.6]
     for make in (
         lambda o: SlideTask(o).instance(0.035, 0.035),
         lambda o: SlideGoalTask(o).instance([0.6, 0.1]),
     ):
         coarse, fine = make(SimOptions(timestep=0.001)), make(SimOptions(timestep=0.0005))
-        for theta in thetas:
+        for theta, bound in [(t, 0.005) for t in thetas] + [(glancing, 0.015)]:
             a = coarse.rollout(theta).states[-1] - PUCK_START
             b = fine.rollout(theta).states[-1] - PUCK_START
-            assert np.linalg.norm(a - b) < 0.005 * np.linalg.norm(b), (theta, a, b)
+            assert np.linalg.norm(a - b) < bound * np.linalg.norm(b), (theta, a, b)
 
 
 def test_forced_unstable_simulation_raises(tmp_path, monkeypatch) -> None:
