@@ -489,6 +489,11 @@ class SlideGoalTask(_SlideBase):
     name = "slide-gc"
     goal_conditioned = True
 
+    def __init__(self, options: SimOptions = SimOptions()) -> None:
+        super().__init__(options)
+        # radius and friction are fixed: every instance shares one compiled scene
+        self._scene: PuckSlide | None = None
+
     def tool_start(self, angle: float) -> np.ndarray:
         # behind the puck along the approach angle, so the tool moves through the puck centre
         return PUCK_START - GC_APPROACH * np.array([np.cos(angle), np.sin(angle)])
@@ -505,6 +510,6 @@ class SlideGoalTask(_SlideBase):
         if goal.size != 2 or not np.all(np.isfinite(goal)):
             raise TaskError(f"goal must be 2 finite table-plane coordinates (m), got {goal!r}")
         tau = {"goal_x": float(goal[0]), "goal_y": float(goal[1])}
-        if not hasattr(self, "_scene"):
+        if self._scene is None:
             self._scene = PuckSlide(GC_RADIUS, GC_FRICTION, self.options)
         return SlideInstance(self, seed, tau, goal, self._scene)
