@@ -27,10 +27,17 @@ Physics (IRP's constants where published; research notes Sec. 1 "Rope swing cons
 
 The swing plane: the arm base is turned +90 deg about world z, so the shoulder, elbow and wrist-1
 axes are parallel to world X and the rod, which lies along the flange axis (pointing straight
-down at the start pose), moves in a plane x = const. By symmetry the rope stays in that plane;
-only the arm's small servo deflection under the rope's pull breaks it (the plane is 0.13 m off
-the base axis, so the rope's pull twists joint 0 by ~1e-5 rad), and the chain's out-of-plane
-mode amplifies that on fast swings unless damped (``ROPE_DAMPING``; tested < 1 cm).
+down at the start pose), moves in a plane x = const. By symmetry the rope stays in that plane,
+but the chain's out-of-plane mode is unstable when the rope folds over the rod after a fast
+swing: it amplified the rod tip's ~1e-4 m servo wobble (the plane is 0.133 m off the base axis,
+so the swing twists the base joint) to 9-28 cm of tip drift. Two measures keep the drift in the
+millimetres (tested < 1 cm): the joints that hold still are servoed stiffly (``ur5e.KP``), and
+the rope is damped 10x more than IRP's value (``ROPE_DAMPING``).
+
+Hidden parameters and goals: `rope-swing` draws rod and rope lengths uniformly from
+``RopeSwingTask.ROD_RANGE`` x ``ROPE_RANGE`` and has a fixed goal; `rope-swing-gc` fixes IRP's
+0.48 m rod and a 1 m rope and draws the goal from ``REACHABLE_GOALS`` (see
+`sweep_reachable_goals` for how they were found and how to regenerate them).
 """
 
 from __future__ import annotations
@@ -323,11 +330,14 @@ class RopeSwingTask(_RopeSwingBase):
 
     name = "rope-swing"
     goal_conditioned = False
-    #: hidden parameter ranges, m (see the module docstring for why)
-    ROD_RANGE = (0.4, 0.6)
-    ROPE_RANGE = (0.8, 1.2)
-    #: the fixed goal (Y, Z) in the swing plane, m
-    GOAL = np.array([-1.2, 0.9])
+    #: hidden parameter ranges, m: IRP's 0.48 m rod and a 1 m rope, each +-30 %
+    ROD_RANGE = (0.35, 0.65)
+    ROPE_RANGE = (0.7, 1.3)
+    #: the fixed goal (Y, Z) in the swing plane, m: a point that a 4 x 5 x 5 theta sweep of
+    #: each corner of the ranges passed within 1 cm (with different theta at each corner), in
+    #: the widest region where that holds; brute force reaches it for every sampled instance
+    #: (slow test)
+    GOAL = np.array([-1.5, 0.55])
 
     def sample(self, seed: int) -> RopeSwingInstance:
         seed = check_seed(seed)
@@ -377,14 +387,20 @@ def sweep_thetas(n_speed: int, n_offset: int) -> np.ndarray:
 
 
 def reachable_goals(
-    paths: list[np.ndarray], cell: float = 0.05, tol: float = 0.01, min_hits: int = 3
+    paths: list[np.ndarray],
+    cell: float = 0.1,
+    tol: float = 0.01,
+    min_hits: int = 3,
+    max_fraction: float = 0.2,
 ) -> np.ndarray:
     """Goal candidates the swept tip paths actually pass (IRP chose its goals the same way).
 
     `paths` are tip paths (T x 2, m) from a sweep over theta. A goal is the centre of a square
     grid cell of side `cell` (m, on a grid aligned with multiples of `cell`) that at least
     `min_hits` different swings pass within `tol` (m) of, the paths taken piecewise linear
-    between samples as in `closest_approach`. Returns the goals (n x 2, m), sorted.
+    between samples as in `closest_approach`. Goals that more than `max_fraction` of the swings
+    pass are dropped as trivial (e.g. the rope's rest position, which every swing passes at
+    t = 0). Returns the goals (n x 2, m), sorted by Y then Z.
     """
     from scipy.spatial import cKDTree
 
@@ -411,7 +427,8 @@ def reachable_goals(
             np.concatenate([np.asarray(h, dtype=int) for h in tree.query_ball_point(dense, tol)])
         )
         hits[near] += 1
-    goals = np.round(centres[hits >= min_hits], 6)
+    keep = (hits >= min_hits) & (hits <= max_fraction * len(paths))
+    goals = np.round(centres[keep], 6)
     return goals[np.lexsort((goals[:, 1], goals[:, 0]))]
 
 
@@ -425,12 +442,101 @@ def sweep_reachable_goals(
     """Regenerate `REACHABLE_GOALS`: sweep theta on a grid, keep the goals the tip passes.
 
     ``python -c "from icpi.tasks.rope_swing import sweep_reachable_goals as s; print(s())"``
-    (486 swings, a few minutes on one core). `kwargs` go to `reachable_goals`.
+    (486 swings, about 3 minutes on one core). `kwargs` go to `reachable_goals`.
     """
     sim = RopeSwingSim(rod_length, rope_length)
     paths = [sim.swing(theta).states for theta in sweep_thetas(n_speed, n_offset)]
     return reachable_goals(paths, **kwargs)
 
 
-#: placeholder until the sweep is run
-REACHABLE_GOALS: tuple[tuple[float, float], ...] = ((-1.2, 0.9),)
+#: goals (Y, Z) m of `rope-swing-gc`: ``sweep_reachable_goals()`` with its defaults (rod 0.48 m,
+#: rope 1.0 m, a 6 x 9 x 9 theta grid = 486 swings; 10 cm cells that >= 3 swings pass within
+#: 1 cm of), computed once offline (497 goals); regenerate with the command in its docstring
+#: after any change to the physics, and bump `version`.
+# fmt: off
+REACHABLE_GOALS: tuple[tuple[float, float], ...] = (
+    (-2.05, 0.25), (-2.05, 0.55), (-2.05, 0.65), (-2.05, 0.75), (-2.05, 0.85), (-1.95, 0.35),
+    (-1.95, 0.45), (-1.95, 0.65), (-1.95, 0.75), (-1.95, 0.85), (-1.95, 1.05), (-1.95, 1.15),
+    (-1.95, 1.25), (-1.85, -0.35), (-1.85, 0.25), (-1.85, 0.35), (-1.85, 0.45), (-1.85, 0.55),
+    (-1.85, 0.65), (-1.85, 0.75), (-1.85, 0.85), (-1.85, 0.95), (-1.85, 1.05), (-1.85, 1.15),
+    (-1.85, 1.25), (-1.85, 1.35), (-1.75, -0.45), (-1.75, -0.35), (-1.75, -0.15), (-1.75, -0.05),
+    (-1.75, 0.05), (-1.75, 0.15), (-1.75, 0.25), (-1.75, 0.35), (-1.75, 0.45), (-1.75, 0.55),
+    (-1.75, 0.65), (-1.75, 0.75), (-1.75, 0.85), (-1.75, 0.95), (-1.75, 1.05), (-1.75, 1.15),
+    (-1.75, 1.25), (-1.75, 1.35), (-1.75, 1.45), (-1.65, -0.45), (-1.65, -0.35), (-1.65, -0.25),
+    (-1.65, -0.15), (-1.65, -0.05), (-1.65, 0.05), (-1.65, 0.15), (-1.65, 0.25), (-1.65, 0.35),
+    (-1.65, 0.55), (-1.65, 0.75), (-1.65, 0.85), (-1.65, 0.95), (-1.65, 1.05), (-1.65, 1.15),
+    (-1.65, 1.25), (-1.65, 1.35), (-1.65, 1.45), (-1.65, 1.55), (-1.55, -0.75), (-1.55, -0.55),
+    (-1.55, -0.45), (-1.55, -0.35), (-1.55, -0.25), (-1.55, -0.15), (-1.55, -0.05), (-1.55, 0.05),
+    (-1.55, 0.25), (-1.55, 0.55), (-1.55, 0.65), (-1.55, 0.85), (-1.55, 1.05), (-1.55, 1.15),
+    (-1.55, 1.25), (-1.55, 1.35), (-1.55, 1.45), (-1.55, 1.55), (-1.55, 1.65), (-1.55, 1.75),
+    (-1.45, -0.75), (-1.45, -0.65), (-1.45, -0.55), (-1.45, -0.45), (-1.45, -0.35), (-1.45, -0.25),
+    (-1.45, -0.15), (-1.45, -0.05), (-1.45, 0.15), (-1.45, 0.25), (-1.45, 0.35), (-1.45, 0.45),
+    (-1.45, 0.55), (-1.45, 0.85), (-1.45, 0.95), (-1.45, 1.15), (-1.45, 1.35), (-1.45, 1.45),
+    (-1.45, 1.55), (-1.45, 1.65), (-1.45, 1.75), (-1.45, 1.95), (-1.35, -0.85), (-1.35, -0.75),
+    (-1.35, -0.65), (-1.35, -0.55), (-1.35, -0.45), (-1.35, -0.35), (-1.35, -0.25), (-1.35, -0.15),
+    (-1.35, 0.05), (-1.35, 0.15), (-1.35, 0.25), (-1.35, 0.45), (-1.35, 0.75), (-1.35, 1.25),
+    (-1.35, 1.35), (-1.35, 1.55), (-1.35, 1.65), (-1.35, 1.75), (-1.35, 1.85), (-1.35, 1.95),
+    (-1.25, -0.85), (-1.25, -0.75), (-1.25, -0.65), (-1.25, -0.55), (-1.25, -0.45), (-1.25, -0.35),
+    (-1.25, -0.25), (-1.25, -0.15), (-1.25, 0.05), (-1.25, 0.15), (-1.25, 0.25), (-1.25, 0.35),
+    (-1.25, 0.65), (-1.25, 0.95), (-1.25, 1.05), (-1.25, 1.65), (-1.25, 1.75), (-1.25, 1.85),
+    (-1.25, 1.95), (-1.25, 2.05), (-1.15, -0.95), (-1.15, -0.85), (-1.15, -0.75), (-1.15, -0.65),
+    (-1.15, -0.55), (-1.15, -0.45), (-1.15, -0.35), (-1.15, -0.15), (-1.15, 0.05), (-1.15, 0.15),
+    (-1.15, 0.25), (-1.15, 0.35), (-1.15, 0.65), (-1.15, 0.85), (-1.15, 0.95), (-1.15, 1.65),
+    (-1.15, 1.75), (-1.15, 1.85), (-1.15, 1.95), (-1.15, 2.05), (-1.15, 2.15), (-1.05, -1.05),
+    (-1.05, -0.95), (-1.05, -0.85), (-1.05, -0.75), (-1.05, -0.65), (-1.05, -0.55), (-1.05, -0.45),
+    (-1.05, -0.15), (-1.05, 0.05), (-1.05, 0.15), (-1.05, 0.35), (-1.05, 0.45), (-1.05, 0.55),
+    (-1.05, 0.65), (-1.05, 0.75), (-1.05, 0.85), (-1.05, 1.15), (-1.05, 1.25), (-1.05, 1.75),
+    (-1.05, 1.85), (-1.05, 1.95), (-1.05, 2.05), (-1.05, 2.15), (-1.05, 2.25), (-0.95, -1.05),
+    (-0.95, -0.95), (-0.95, -0.85), (-0.95, -0.75), (-0.95, -0.65), (-0.95, -0.55), (-0.95, -0.35),
+    (-0.95, -0.15), (-0.95, 0.05), (-0.95, 0.25), (-0.95, 0.35), (-0.95, 0.45), (-0.95, 0.55),
+    (-0.95, 0.65), (-0.95, 0.75), (-0.95, 0.85), (-0.95, 1.95), (-0.95, 2.05), (-0.95, 2.15),
+    (-0.95, 2.25), (-0.85, -1.15), (-0.85, -1.05), (-0.85, -0.95), (-0.85, -0.85), (-0.85, -0.75),
+    (-0.85, -0.65), (-0.85, -0.55), (-0.85, -0.35), (-0.85, -0.15), (-0.85, 0.05), (-0.85, 0.15),
+    (-0.85, 0.25), (-0.85, 0.35), (-0.85, 0.45), (-0.85, 0.55), (-0.85, 0.65), (-0.85, 0.75),
+    (-0.85, 0.85), (-0.85, 1.45), (-0.85, 1.95), (-0.85, 2.05), (-0.85, 2.15), (-0.85, 2.25),
+    (-0.75, -1.15), (-0.75, -1.05), (-0.75, -0.95), (-0.75, -0.85), (-0.75, -0.75), (-0.75, -0.65),
+    (-0.75, -0.55), (-0.75, -0.15), (-0.75, -0.05), (-0.75, 0.05), (-0.75, 0.15), (-0.75, 0.25),
+    (-0.75, 0.35), (-0.75, 0.45), (-0.75, 0.55), (-0.75, 0.65), (-0.75, 0.75), (-0.75, 0.85),
+    (-0.75, 1.15), (-0.75, 1.85), (-0.75, 1.95), (-0.75, 2.05), (-0.75, 2.15), (-0.75, 2.25),
+    (-0.65, -1.25), (-0.65, -1.15), (-0.65, -1.05), (-0.65, -0.95), (-0.65, -0.85), (-0.65, -0.75),
+    (-0.65, 0.15), (-0.65, 0.25), (-0.65, 0.35), (-0.65, 0.45), (-0.65, 0.55), (-0.65, 0.65),
+    (-0.65, 0.75), (-0.65, 0.85), (-0.65, 2.15), (-0.65, 2.25), (-0.65, 2.35), (-0.55, -1.25),
+    (-0.55, -1.15), (-0.55, -1.05), (-0.55, -0.95), (-0.55, -0.85), (-0.55, 0.15), (-0.55, 0.25),
+    (-0.55, 0.35), (-0.55, 0.45), (-0.55, 0.55), (-0.55, 0.65), (-0.55, 0.75), (-0.55, 2.15),
+    (-0.55, 2.25), (-0.55, 2.45), (-0.45, -1.25), (-0.45, -1.15), (-0.45, -1.05), (-0.45, -0.95),
+    (-0.45, 0.15), (-0.45, 0.25), (-0.45, 0.35), (-0.45, 0.45), (-0.45, 0.55), (-0.45, 0.65),
+    (-0.45, 0.75), (-0.45, 0.85), (-0.45, 1.85), (-0.45, 2.05), (-0.45, 2.15), (-0.45, 2.25),
+    (-0.45, 2.35), (-0.35, -1.25), (-0.35, -1.15), (-0.35, -1.05), (-0.35, 0.15), (-0.35, 0.25),
+    (-0.35, 0.35), (-0.35, 0.45), (-0.35, 0.55), (-0.35, 0.65), (-0.35, 0.75), (-0.35, 0.85),
+    (-0.35, 1.85), (-0.35, 2.05), (-0.35, 2.15), (-0.35, 2.25), (-0.35, 2.35), (-0.25, 0.15),
+    (-0.25, 0.25), (-0.25, 0.35), (-0.25, 0.45), (-0.25, 0.55), (-0.25, 0.65), (-0.25, 0.75),
+    (-0.25, 2.05), (-0.25, 2.15), (-0.25, 2.25), (-0.25, 2.35), (-0.15, -0.05), (-0.15, 0.05),
+    (-0.15, 0.15), (-0.15, 0.25), (-0.15, 0.35), (-0.15, 0.45), (-0.15, 0.55), (-0.15, 0.65),
+    (-0.15, 0.75), (-0.15, 0.85), (-0.15, 2.05), (-0.15, 2.15), (-0.15, 2.25), (-0.15, 2.35),
+    (-0.05, 0.05), (-0.05, 0.15), (-0.05, 0.25), (-0.05, 0.35), (-0.05, 0.45), (-0.05, 0.55),
+    (-0.05, 0.65), (-0.05, 0.75), (-0.05, 1.85), (-0.05, 1.95), (-0.05, 2.05), (-0.05, 2.15),
+    (-0.05, 2.25), (-0.05, 2.35), (0.05, -0.15), (0.05, 0.15), (0.05, 0.25), (0.05, 0.35),
+    (0.05, 0.45), (0.05, 0.55), (0.05, 0.65), (0.05, 0.75), (0.05, 1.85), (0.05, 2.05),
+    (0.05, 2.15), (0.05, 2.25), (0.05, 2.35), (0.15, -0.05), (0.15, 0.05), (0.15, 0.15),
+    (0.15, 0.25), (0.15, 0.35), (0.15, 0.45), (0.15, 0.55), (0.15, 0.65), (0.15, 0.75),
+    (0.15, 2.15), (0.15, 2.25), (0.15, 2.35), (0.25, -0.25), (0.25, 0.05), (0.25, 0.15),
+    (0.25, 0.25), (0.25, 0.35), (0.25, 0.45), (0.25, 0.55), (0.25, 0.65), (0.25, 0.85),
+    (0.25, 2.25), (0.25, 2.35), (0.35, -0.15), (0.35, 0.05), (0.35, 0.15), (0.35, 0.25),
+    (0.35, 0.35), (0.35, 0.45), (0.35, 0.55), (0.35, 0.65), (0.35, 0.75), (0.35, 1.65),
+    (0.35, 2.05), (0.35, 2.15), (0.35, 2.25), (0.45, -0.15), (0.45, 0.05), (0.45, 0.25),
+    (0.45, 0.35), (0.45, 0.45), (0.45, 0.55), (0.45, 0.65), (0.45, 0.85), (0.45, 0.95),
+    (0.45, 1.65), (0.45, 1.85), (0.45, 1.95), (0.45, 2.05), (0.45, 2.15), (0.45, 2.25),
+    (0.55, -0.25), (0.55, 0.05), (0.55, 0.15), (0.55, 0.25), (0.55, 0.45), (0.55, 0.55),
+    (0.55, 0.75), (0.55, 1.75), (0.55, 1.85), (0.55, 1.95), (0.55, 2.05), (0.55, 2.15),
+    (0.65, -0.35), (0.65, 0.05), (0.65, 0.15), (0.65, 0.25), (0.65, 0.55), (0.65, 1.55),
+    (0.65, 1.65), (0.65, 1.75), (0.65, 1.95), (0.65, 2.05), (0.65, 2.15), (0.75, -0.35),
+    (0.75, -0.05), (0.75, 0.35), (0.75, 1.85), (0.75, 1.95), (0.85, -0.15), (0.85, 0.05),
+    (0.85, 0.15), (0.85, 0.25), (0.85, 0.35), (0.85, 0.45), (0.85, 0.75), (0.85, 1.15),
+    (0.85, 1.65), (0.85, 1.75), (0.85, 1.85), (0.85, 2.15), (0.95, -0.05), (0.95, 0.45),
+    (0.95, 1.55), (0.95, 1.65), (0.95, 1.75), (1.05, 0.25), (1.05, 0.85), (1.05, 0.95),
+    (1.05, 1.25), (1.05, 1.55), (1.05, 1.75), (1.15, 0.35), (1.15, 0.65), (1.15, 1.15),
+    (1.15, 1.25), (1.15, 1.35), (1.15, 1.45), (1.15, 1.55), (1.15, 1.65), (1.25, 0.15),
+    (1.25, 0.45), (1.25, 1.15), (1.25, 1.25), (1.35, 0.35), (1.35, 0.65), (1.35, 0.75),
+    (1.35, 1.15), (1.35, 1.25), (1.35, 1.55), (1.45, 0.75), (1.45, 1.05),
+)
+# fmt: on

@@ -52,13 +52,18 @@ JOINT_NAMES = (
 #: name of the body at the tool flange (DH frame 6); tools are attached inside it
 FLANGE_BODY = "flange"
 
-#: servo gains per joint: position kp (N m / rad), velocity kv (N m s / rad). Stiffer than the
-#: research notes' 3000-5000 (IRP: kp 3000): swinging a rope at 10 rad/s^2, kp 5000 lagged
-#: 3e-3 rad and let the rod tip leave the swing plane by 4 mm; these track to ~8e-4 rad.
-KP = (20000.0, 20000.0, 20000.0, 8000.0, 8000.0, 8000.0)
-KV = (400.0, 400.0, 400.0, 200.0, 200.0, 200.0)
-#: reflected rotor inertia per joint, kg m^2 (keeps the light wrist stable under stiff gains)
-ARMATURE = (0.5, 0.5, 0.3, 0.1, 0.1, 0.1)
+#: servo gains per joint: position kp (N m / rad), velocity kv (N m s / rad), and reflected
+#: rotor inertia (armature, kg m^2). The moving joints (shoulder lift, elbow, wrist 1) are
+#: stiffer than the research notes' 3000-5000 (IRP: kp 3000): at 10 rad/s^2 with a rope
+#: pulling, kp 5000 lagged 3e-3 rad; these track to ~1e-3 rad. The joints that hold still
+#: during a swing (base, wrist 2, wrist 3) are held much stiffer, with heavier armature for
+#: stability at 1 ms: the swing plane is 0.133 m (d4) off the base axis, so the arm's own
+#: acceleration and the rope's pull twist the base by a few N m, and with kp 2e4 the ~1e-4 m
+#: out-of-plane wobble of the rod tip seeded the rope's out-of-plane mode (up to 9 cm of tip
+#: drift); held stiffly, the wobble is ~3e-6 m and the worst drift seen 1.5 mm.
+KP = (1.0e6, 2.0e4, 2.0e4, 8.0e3, 1.0e5, 1.0e5)
+KV = (6000.0, 400.0, 400.0, 200.0, 900.0, 900.0)
+ARMATURE = (10.0, 0.5, 0.3, 0.1, 2.0, 2.0)
 
 
 def dh_transform(q: float, d: float, a: float, alpha: float) -> np.ndarray:
