@@ -151,7 +151,7 @@ def test_free_slide_matches_coulomb_friction(friction: float, speed: float) -> N
 
 
 def test_halving_the_timestep_moves_outcomes_less_than_half_a_percent() -> None:
-    """Final puck displacement at 1 ms vs 0.5 ms (measured: <= 0.41 %, the fastest push)."""
+    """Final puck displacement at 1 ms vs 0.5 ms (measured: <= 0.21 %, the fastest push)."""
     thetas = [[0.0, 0.35, 0.5], [0.1, 0.3, 0.8], [-0.3, 0.2, 2.0], [0.0, 0.231, 2.75]]
     # a glancing hit (slide, 0.4 rad: the tool only clips the puck) is the most sensitive
     # case: measured 1.13 % (1.9 mm); bounded separately so the test still catches a regression

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from icpi.tasks.base import SimulationError
+
 #: modified DH (Craig) per joint i = 1..7: (a_{i-1} m, d_i m, alpha_{i-1} rad)
 DH: tuple[tuple[float, float, float], ...] = (
     (0.0, 0.333, 0.0),
@@ -160,7 +162,7 @@ def actuator_xml(gain_scale: float = 1.0) -> str:
     return pos + vel
 
 
-class IKError(RuntimeError):
+class IKError(SimulationError):
     """Inverse kinematics did not reach the target (unreachable or a joint limit in the way)."""
 
 

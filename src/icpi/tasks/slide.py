@@ -13,7 +13,7 @@ tool's radius at the puck's mid-plane (`panda.Tool`). implicitfast, 1 ms, ellipt
 Policy theta = (angle rad, distance m, duration s) (Sec. 3.1.1): the tool's contact centre
 follows the paper's linear interpolation p(t) = p0 + (t / theta_t) theta_d (cos theta_a,
 sin theta_a) for t in [0, theta_t], then holds; its two velocity steps are softened by a
-`CORNER_BLEND` = 50 ms moving average (`path_timing`: same speed, same distance, bounded
+`CORNER_BLEND` = 60 ms moving average (`path_timing`: same speed, same distance, bounded
 acceleration; without it the tool whipped into the puck at the stop and the outcome moved 14 %
 when the timestep was doubled). The arm realises the path through IK (`panda.ArmKinematics`)
 at `IK_KNOTS` points of the path parameter s in [0, 1], a cubic spline q(s), and per-joint
@@ -52,10 +52,10 @@ moves through it, so contact is always made and the puck leaves along theta_a. T
 theta_0 (both tasks) = the middle of the bounds, (0 rad, 0.231 m, 2.75 s): a straight, slow
 push that leaves the puck well short of every goal.
 
-Measured (one core, shared): a rollout takes 33-70 ms (2-5k steps; ~10 ms of it is IK and the
+Measured (one core, shared): a rollout takes 29-64 ms (2-5k steps; ~8 ms of it is IK and the
 path check, the rest native stepping; a Python `mj_step` loop over the same controls was only
-~10 % slower here). Joint tracking error <= 5.6 mrad and tool deviation from the line
-<= 0.7 mm during the push at the fastest theta (0.7 m/s), <= 2 mm while braking after it.
+5-20 % slower here). Joint tracking error <= 5.4 mrad and tool deviation from the line
+<= 0.64 mm during the push at the fastest theta (0.7 m/s), <= 2.3 mm while braking after it.
 Known limit: the model does not enforce the Panda's joint *speed* limits; above ~0.48 m/s the
 joint speed references exceed them (by 1.47x at 0.7 m/s, reported as
 `info["max_joint_speed_ratio"]`).
@@ -122,7 +122,7 @@ IK_KNOTS = 41
 #: the splined tool path must stay this close to the paper's line, m
 PATH_TOLERANCE = 1e-3
 #: moving-average width that softens the velocity steps of the linear push, s (`path_timing`)
-CORNER_BLEND = 0.05
+CORNER_BLEND = 0.06
 #: simulated margin after the push before checking for rest in chunks, s
 _CHUNK = 1.0
 
