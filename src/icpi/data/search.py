@@ -64,6 +64,7 @@ class _Evaluator:
         self.best_cost = np.inf
         self.best_theta: np.ndarray | None = None
         self.best_rollout: Rollout | None = None
+        self.error_size = 0
 
     def theta(self, x: np.ndarray) -> np.ndarray:
         """Policy from bound-normalised coordinates x in [0, 1]^dim."""
@@ -92,9 +93,13 @@ class _Evaluator:
     def error(self, x: np.ndarray) -> np.ndarray:
         result = self.rollout(x)
         if result is None:
-            # a failed rollout inside the least-squares refinement: a large, finite residual
-            return np.full(self.instance.task.state_dim, 1e3)
-        return np.asarray(result.error, dtype=float).reshape(-1)
+            # a failed rollout inside the refinement: a large, finite residual (the line
+            # search then backs off from it)
+            size = self.error_size or self.instance.task.state_dim
+            return np.full(size, 1e3)
+        error = np.asarray(result.error, dtype=float).reshape(-1)
+        self.error_size = error.size
+        return error
 
 
 def _gauss_newton(ev: _Evaluator, x0: np.ndarray, budget: int, fd_step: float) -> None:
