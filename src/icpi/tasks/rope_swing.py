@@ -82,9 +82,10 @@ ROPE_LINEAR_DENSITY = 0.1
 #: per-joint bending stiffness N m/rad, scaled with density as in IRP
 ROPE_STIFFNESS = 0.01 / 0.015 * ROPE_LINEAR_DENSITY
 #: per-joint damping N m s/rad: 10x IRP's per-density value. With IRP's value the chain's
-#: out-of-plane mode grew from the arm's ~1e-5 m servo deflection to 0.1-0.28 m of drift on fast
-#: swings; at 3x and 5x some swings of a 4x6x6 theta grid still drifted 0.17-0.21 m; at 10x the
-#: worst of that grid drifted 7 mm (measured, rod 0.65 m, rope 1.3 m).
+#: out-of-plane mode grew the arm's servo wobble into 0.1-0.28 m of tip drift on fast swings; at
+#: 3x and 5x some swings of a 4x6x6 theta grid still drifted 0.17-0.21 m. At 10x, with the stiff
+#: holding joints of ``ur5e.KP``, the worst drift over 4x5x5 grids at the four corners of
+#: `rope-swing`'s ranges was 1.5 mm, and 1.0 mm over the 486 swings of the gc goal sweep.
 ROPE_DAMPING = 10 * 0.005 / 0.015 * ROPE_LINEAR_DENSITY
 #: rod (IRP's stick): capsule radius m, mass kg
 ROD_RADIUS = 0.01
@@ -263,7 +264,7 @@ def closest_approach(
     """min over t of ||s_t - goal|| along the logged path (paper Eq. 3).
 
     The path is taken piecewise linear between the 100 Hz samples (as IRP rasterised the tip
-    path into a drawn trajectory), so a fast tip (up to ~6 m/s, 6 cm between samples) cannot
+    path into a drawn trajectory), so a fast tip (up to ~15 m/s, 15 cm between samples) cannot
     slip past the goal between two samples. Returns (distance m, t* s, s_t* (2,) m).
     """
     a, b = states[:-1], states[1:]
@@ -319,6 +320,9 @@ class _RopeSwingBase(Task):
     # the centre of IRP's action box ([0.5, 0.5, 0.5] in its normalised actions)
     theta_0 = 0.5 * (POLICY_SPACE.low + POLICY_SPACE.high)
     state_dim = 2
+    #: bound on |e| per axis, m (for Gymnasium observation boxes): the tip stays within the arm's
+    #: reach (~1.2 m) plus the longest rod and rope (~2 m) of the base, the goals within 2.1 m
+    error_bound = 6.0
     version = (
         f"rope-1 mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, "
         f"Euler {TIMESTEP * 1e3:g} ms, {DURATION:g} s"
