@@ -21,6 +21,7 @@ from icpi.tasks.rope_swing import (
     RopeSwingTask,
     closest_approach,
     commanded_path,
+    reachable_goals,
 )
 
 # a fast, large swing (top speed, large elbow and wrist offsets) and a slow, small one
@@ -225,6 +226,16 @@ def test_mujoco_warning_fails_the_rollout():
 def test_bad_lengths_are_refused():
     with pytest.raises(TaskError, match="rope_length"):
         RopeSwingSim(0.48, -1.0)
+
+
+def test_reachable_goals_keeps_cells_that_several_swings_pass():
+    # three swings along z = 0.05 from y = 0 to 0.3 (sampled coarsely), one along z = 0.35
+    line = np.column_stack([np.linspace(0.0, 0.3, 4), np.full(4, 0.05)])
+    other = np.column_stack([np.linspace(0.0, 0.3, 4), np.full(4, 0.35)])
+    goals = reachable_goals([line, line, line, other], cell=0.1, min_hits=3, max_fraction=1.0)
+    assert np.allclose(goals, [[0.05, 0.05], [0.15, 0.05], [0.25, 0.05]])
+    # a cell passed by every swing is trivial and dropped
+    assert len(reachable_goals([line] * 3, cell=0.1, min_hits=3, max_fraction=0.5)) == 0
 
 
 # --- sampling ------------------------------------------------------------------------------
