@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Set up, then run the main job: the quickstart benchmark on the embedded model, and its report.
+# Set up, then run the main job: the quickstart benchmark on the embedded model (prints the table, saves table and plot).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 out="runs/quickstart-$(date -u +%Y%m%dT%H%M%SZ)"
 .venv/bin/icpi benchmark --preset quickstart --out "$out"
-.venv/bin/icpi report "$out"
+

@@ -52,6 +52,8 @@ def make(name: str) -> Task:
 
 register("slide", "icpi.tasks.slide:SlideTask")
 register("slide-gc", "icpi.tasks.slide:SlideGoalTask")
+register("rope-swing", "icpi.tasks.rope_swing:RopeSwingTask")
+register("rope-swing-gc", "icpi.tasks.rope_swing:RopeSwingGoalTask")
 
 __all__ = [
     "PolicySpace",
