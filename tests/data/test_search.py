@@ -96,3 +96,30 @@ def test_failed_rollouts_are_counted_not_fatal() -> None:
 def test_bad_arguments_are_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         brute_force(_Analytic().sample(0), **kwargs)
+
+
+class _NarrowBasinInstance(_AnalyticInstance):
+    """The goal is reached only near a = -0.5 (normalised 0.25), on the finer grid but between
+    the coarse grid's points, with a flat cost elsewhere that no local refinement climbs."""
+
+    visited: list[tuple[float, ...]]
+
+    @staticmethod
+    def outcome(theta: np.ndarray) -> np.ndarray:
+        a = theta[0]
+        return np.array([max(0.0, 1.0 - abs(a + 0.5) / 0.1), 0.0])
+
+    def rollout(self, theta: object) -> Rollout:
+        self.visited = getattr(self, "visited", [])
+        self.visited.append(tuple(np.asarray(theta, dtype=float).tolist()))
+        return super().rollout(theta)
+
+
+def test_an_unsolved_coarse_pass_escalates_to_the_finer_grid_without_repeating_rollouts() -> None:
+    task = _Analytic()
+    inst = _NarrowBasinInstance(task, 0, np.array([1.0, 0.0]))
+    result = brute_force(inst, tol=1e-3)
+    assert result.solved
+    assert result.theta[0] == pytest.approx(-0.5, abs=0.05)
+    assert result.n_rollouts == len(inst.visited) == len(set(inst.visited))
+    assert result.n_rollouts > 27  # the coarse pass alone did not solve it

@@ -18,7 +18,11 @@ Scheme:
    which a derivative-free simplex on ||e|| spends many rollouts rediscovering (Nelder-Mead
    was tried: it stalled at 2-3 cm on most slide instances with 240 rollouts), and scipy's
    `least_squares` stalled at the duration bound (its trust region collapsed).
-3. Stop as soon as any rollout has cost < `tol` (task cost units, e.g. metres); otherwise
+3. If no rollout reached `tol` yet, repeat 1-2 once on the grid of 2 * grid_points - 1
+   points per parameter (it contains the coarse grid, whose rollouts are not repeated):
+   multimodal costs such as rope-swing's can hide the solution's basin from a 3-point grid
+   (seen: 4.1 cm after the coarse pass, 2 mm after the finer one, on a rope-swing instance).
+4. Stop as soon as any rollout has cost < `tol` (task cost units, e.g. metres); otherwise
    return the best rollout seen.
 
 A rollout that fails with SimulationError counts as a rollout with infinite cost (and is
@@ -65,6 +69,8 @@ class _Evaluator:
         self.best_theta: np.ndarray | None = None
         self.best_rollout: Rollout | None = None
         self.error_size = 0
+        #: rollouts by executed-theta, so a point visited twice is simulated once
+        self.seen: dict[tuple[float, ...], Rollout | None] = {}
 
     def theta(self, x: np.ndarray) -> np.ndarray:
         """Policy from bound-normalised coordinates x in [0, 1]^dim."""
@@ -72,12 +78,17 @@ class _Evaluator:
 
     def rollout(self, x: np.ndarray) -> Rollout | None:
         theta = self.theta(np.asarray(x, dtype=float))
+        key = tuple(theta.tolist())
+        if key in self.seen:
+            return self.seen[key]
         self.n += 1
         try:
             result = self.instance.rollout(theta)
         except SimulationError:
             self.failures += 1
+            self.seen[key] = None
             return None
+        self.seen[key] = result
         if result.cost < self.best_cost:
             self.best_cost = result.cost
             self.best_theta = result.theta.copy()
@@ -164,7 +175,7 @@ def brute_force(
     max_rollouts_per_start: int = 60,
     fd_step: float = 0.01,
 ) -> SearchResult:
-    """Search theta* for `instance`: coarse grid over the bounds, then Nelder-Mead refinement.
+    """Search theta* for `instance`: coarse grid over the bounds, then Gauss-Newton refinement.
 
     `tol` is in the task's cost units (metres for the slide tasks). See the module docstring.
     """
@@ -174,15 +185,16 @@ def brute_force(
         raise ValueError(f"refine must be >= 0, got {refine}")
     ev = _Evaluator(instance, tol)
     dim = instance.task.space.dim
-    axis = np.linspace(0.0, 1.0, grid_points)
-    scored: list[tuple[float, np.ndarray]] = []
     try:
-        for point in itertools.product(axis, repeat=dim):
-            x = np.array(point)
-            scored.append((ev.cost(x), x))
-        scored.sort(key=lambda item: item[0])
-        for _, x0 in scored[:refine]:
-            _gauss_newton(ev, x0, max_rollouts_per_start, fd_step)
+        for points in (grid_points, 2 * grid_points - 1):
+            axis = np.linspace(0.0, 1.0, points)
+            scored: list[tuple[float, np.ndarray]] = []
+            for point in itertools.product(axis, repeat=dim):
+                x = np.array(point)
+                scored.append((ev.cost(x), x))
+            scored.sort(key=lambda item: item[0])
+            for _, x0 in scored[:refine]:
+                _gauss_newton(ev, x0, max_rollouts_per_start, fd_step)
     except _Solved:
         pass
     if ev.best_theta is None:
