@@ -55,3 +55,21 @@ class Method(ABC):
     @abstractmethod
     def propose(self, task: Task, history: Sequence[Rollout], seed: int) -> Proposal:
         """The next policy (inside the task's bounds) given the rollouts so far."""
+
+
+def step_from(task: Task, theta_best: np.ndarray, delta: np.ndarray, **info: object) -> Proposal:
+    """The proposal clip(theta_best + delta) to the task's bounds (Sec. 4.1: theta^{i+1} =
+    theta^i + delta theta^i), recording delta, the requested theta and whether it was clipped
+    alongside `info`."""
+    delta = np.asarray(delta, dtype=float)
+    requested = np.asarray(theta_best, dtype=float) + delta
+    theta = np.clip(requested, task.theta_min, task.theta_max)
+    return Proposal(
+        theta=theta,
+        info={
+            **info,
+            "delta": [float(x) for x in delta],
+            "requested_theta": [float(x) for x in requested],
+            "clipped": bool(np.any(theta != requested)),
+        },
+    )

@@ -27,7 +27,14 @@ import numpy as np
 
 from icpi.data.dataset import ImprovementDataset
 from icpi.llm.base import LanguageModel
-from icpi.methods.base import Method, MethodError, Proposal, best_so_far, episode_rng
+from icpi.methods.base import (
+    Method,
+    MethodError,
+    Proposal,
+    best_so_far,
+    episode_rng,
+    step_from,
+)
 from icpi.methods.neighbours import NeighbourIndex, check_dataset, neighbours_of, query_vector
 from icpi.methods.prompt import ReplyError, build_prompt, parse_reply
 from icpi.tasks.base import Rollout, Task
@@ -123,23 +130,20 @@ class ICPI(Method):
         if delta is None:
             std = self.fallback_fraction * task.space.width
             delta = episode_rng(seed, history).normal(0.0, 1.0, size=dim) * std
-        requested = np.asarray(best.theta, dtype=float) + delta
-        theta = np.clip(requested, task.theta_min, task.theta_max)
-        info = {
-            "model": self.model.name,
-            "prompt": prompt,
-            "replies": replies,
-            "attempts": len(replies),
-            "temperatures": temperatures,
-            "seeds": seeds,
-            "parse_errors": errors,
-            "fallback": fallback,
-            "delta": [float(x) for x in delta],
-            "requested_theta": [float(x) for x in requested],
-            "clipped": bool(np.any(theta != requested)),
+        return step_from(
+            task,
+            best.theta,
+            delta,
+            model=self.model.name,
+            prompt=prompt,
+            replies=replies,
+            attempts=len(replies),
+            temperatures=temperatures,
+            seeds=seeds,
+            parse_errors=errors,
+            fallback=fallback,
             **record,
-        }
-        return Proposal(theta=theta, info=info)
+        )
 
 
 def _record(text: str) -> str:

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from icpi.data.dataset import ImprovementDataset
-from icpi.methods.base import Method, MethodError, Proposal
+from icpi.methods.base import Method, MethodError, Proposal, step_from
 from icpi.methods.neighbours import NeighbourIndex, check_dataset, neighbours_of, query_vector
 from icpi.tasks.base import Rollout, Task
 
@@ -38,18 +38,13 @@ class _NeighbourMethod(Method):
         check_dataset(task, self.dataset)
         best, idx, dist = neighbours_of(self._index, history, self.k)
         delta, extra = self.predict(query_vector(best), idx)
-        requested = np.asarray(best.theta, dtype=float) + delta
-        theta = np.clip(requested, task.theta_min, task.theta_max)
-        return Proposal(
-            theta=theta,
-            info={
-                "neighbours": [int(i) for i in idx],
-                "distances": [float(d) for d in dist],
-                "delta": [float(x) for x in delta],
-                "requested_theta": [float(x) for x in requested],
-                "clipped": bool(np.any(theta != requested)),
-                **extra,
-            },
+        return step_from(
+            task,
+            best.theta,
+            delta,
+            neighbours=[int(i) for i in idx],
+            distances=[float(d) for d in dist],
+            **extra,
         )
 
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from icpi.methods.base import Method, MethodError, Proposal, best_so_far, episode_rng
+from icpi.methods.base import Method, MethodError, Proposal, best_so_far, episode_rng, step_from
 from icpi.tasks.base import Rollout, Task
 
 
@@ -36,14 +36,4 @@ class RandomShooting(Method):
         best = best_so_far(history)
         std = self.step_std(task, best.cost)
         delta = episode_rng(seed, history).normal(0.0, 1.0, size=task.space.dim) * std
-        requested = np.asarray(best.theta, dtype=float) + delta
-        theta = np.clip(requested, task.theta_min, task.theta_max)
-        return Proposal(
-            theta=theta,
-            info={
-                "std": [float(s) for s in std],
-                "delta": [float(x) for x in delta],
-                "requested_theta": [float(x) for x in requested],
-                "clipped": bool(np.any(theta != requested)),
-            },
-        )
+        return step_from(task, best.theta, delta, std=[float(s) for s in std])
