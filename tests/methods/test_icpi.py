@@ -209,3 +209,24 @@ def rollout_at(theta, error):
         error=error,
         cost=0.5,
     )
+
+
+def test_a_reply_that_repeats_an_executed_policy_is_resampled_and_recorded():
+    task = LinearTask()
+    inst, history = start(task)
+    history.append(inst.rollout([0.2, 0.1, 0.0]))
+    # theta_best is theta_0 = 0 or [0.2, 0.1, 0] (the better); "0 0 0" re-proposes it
+    best = min(history, key=lambda r: r.cost).theta
+    model = ScriptedModel(["0.000 0.000 0.000", "0.050 0.000 0.000"])
+    proposal = ICPI(linear_task_dataset(), model).propose(task, history, seed=2)
+    np.testing.assert_allclose(proposal.theta, best + [0.05, 0.0, 0.0])
+    assert proposal.info["repeats"] == [0] and proposal.info["fallback"] is False
+    assert [c["temperature"] for c in model.calls] == [0.0, 0.7]
+    # every attempt repeating ends in the recorded perturbation, never in a known policy
+    stuck = ICPI(linear_task_dataset(), ScriptedModel(["0 0 0"]), retries=2)
+    proposal = stuck.propose(task, history, seed=2)
+    assert proposal.info["repeats"] == [0, 1, 2] and proposal.info["fallback"] is True
+    assert not any(np.array_equal(proposal.theta, r.theta) for r in history)
+    # pure greedy on request: the repeat is proposed as is
+    greedy = ICPI(linear_task_dataset(), ScriptedModel(["0 0 0"]), resample_repeats=False)
+    np.testing.assert_array_equal(greedy.propose(task, history, seed=2).theta, best)

@@ -14,9 +14,15 @@ every attempt fails the proposal falls back to delta_theta ~ N(0, (fallback_frac
 `episode_rng`; `info["fallback"]` is then true. A model that cannot answer at all
 (`LLMError`) is not a malformed reply: it propagates.
 
-Note: with greedy decoding the proposal depends on the history only through the best rollout,
-so a proposal that does not improve is proposed again next iteration (as for KNN-5 and
-Lin. KNN-20); the paper does not say how it decoded.
+Repeats: with greedy decoding the proposal depends on the history only through the best
+rollout, so after a proposal that does not improve, the same prompt would give the same
+reply and the same, already executed, policy for every remaining iteration (KNN-5 and
+Lin. KNN-20 behave so, as in the paper). With `resample_repeats` (default) a parsed reply
+whose policy was already executed in this episode is treated like a malformed one: it is
+retried at `retry_temperature` and, when every attempt repeats or fails, falls back to the
+perturbation above; `info["repeats"]` lists the attempts that repeated. The paper does not
+say how it decoded (its gpt-4o replies are not bitwise repeatable); `resample_repeats=False`
+gives pure greedy decoding.
 """
 
 from __future__ import annotations
@@ -66,6 +72,7 @@ class ICPI(Method):
         retry_temperature: float = 0.7,
         fallback_fraction: float = 0.01,
         max_tokens: int = 48,
+        resample_repeats: bool = True,
     ) -> None:
         if k < 1 or retries < 0 or fallback_fraction < 0 or max_tokens < 1:
             raise MethodError(
@@ -86,6 +93,7 @@ class ICPI(Method):
         self.retry_temperature = float(retry_temperature)
         self.fallback_fraction = float(fallback_fraction)
         self.max_tokens = int(max_tokens)
+        self.resample_repeats = bool(resample_repeats)
         self._index = NeighbourIndex(dataset)
 
     def prompt_for(self, task: Task, history: Sequence[Rollout]) -> tuple[str, dict]:
@@ -110,6 +118,7 @@ class ICPI(Method):
         errors: list[str] = []
         temperatures: list[float] = []
         seeds: list[int] = []
+        repeats: list[int] = []
         delta: np.ndarray | None = None
         for attempt in range(self.retries + 1):
             temperature = self.temperature if attempt == 0 else self.retry_temperature
@@ -124,6 +133,10 @@ class ICPI(Method):
                 delta = parse_reply(reply, dim)
             except ReplyError as exc:
                 errors.append(str(exc))
+                continue
+            if self.resample_repeats and _already_tried(task, best.theta + delta, history):
+                repeats.append(attempt)
+                delta = None
                 continue
             break
         fallback = delta is None
@@ -141,9 +154,17 @@ class ICPI(Method):
             temperatures=temperatures,
             seeds=seeds,
             parse_errors=errors,
+            repeats=repeats,
             fallback=fallback,
             **record,
         )
+
+
+def _already_tried(task: Task, theta: np.ndarray, history: Sequence[Rollout]) -> bool:
+    """Whether clip(theta) was executed before in this episode (the simulation is
+    deterministic, so executing it again would only repeat a known outcome)."""
+    theta = np.clip(theta, task.theta_min, task.theta_max)
+    return any(np.array_equal(theta, np.asarray(r.theta, dtype=float)) for r in history)
 
 
 def _record(text: str) -> str:
