@@ -98,7 +98,13 @@ class FakeLLMMethod(Method):
         prompt = f"theta: {best.theta.round(3).tolist()} error: {best.error.round(3).tolist()}"
         return Proposal(
             theta=best.theta + delta,
-            info={"prompt": prompt, "reply": str(delta.round(3).tolist()), "attempts": 1},
+            info={
+                "prompt": prompt,
+                "reply": str(delta.round(3).tolist()),
+                "attempts": 1,
+                # every third proposal plays an unusable reply
+                "fallback": len(history) % 3 == 0,
+            },
         )
 
 

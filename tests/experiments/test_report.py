@@ -139,3 +139,16 @@ def test_an_episode_whose_start_fails_has_no_result_and_is_counted(tmp_path):
     assert "2 without result" in markdown_table(summary)
     _, files, _ = write_report(tmp_path)
     assert files.plot.is_file()
+
+
+def test_llm_fallbacks_are_counted_per_cell(tmp_path):
+    records = run(tmp_path, {"icpi": FakeLLMMethod(), "noisy": NoisyMethod()}, iterations=6)
+    summary = summarise(records, iterations=6)
+    cell = summary.cells[(("icpi", "m"), "fake")]
+    # 3 instances x 6 proposals; the fake falls back at histories of length 3 and 6
+    assert cell.llm_proposals == 18 and cell.fallbacks == 6
+    assert "6/18 LLM fallbacks" in cell.counts()
+    assert "LLM" not in summary.cells[(("noisy", None), "fake")].counts()
+    rows = list(csv.DictReader(io.StringIO(csv_table(summary))))
+    icpi_row = next(r for r in rows if r["method"] == "icpi")
+    assert (icpi_row["llm_proposals"], icpi_row["llm_fallbacks"]) == ("18", "6")

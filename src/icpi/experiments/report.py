@@ -70,6 +70,9 @@ class Episode:
     status: str  # "complete" | "failed" | "incomplete"
     #: best cost so far after iterations 0..len-1 (failed episodes: up to the failure)
     best: list[float | None]
+    #: proposals that recorded a `fallback` flag (LLM methods), and how many fell back
+    llm_proposals: int = 0
+    fallbacks: int = 0
 
     @property
     def final_best(self) -> float | None:
@@ -92,6 +95,8 @@ class Cell:
     failed: int = 0
     incomplete: int = 0
     no_result: int = 0
+    llm_proposals: int = 0
+    fallbacks: int = 0
 
     @property
     def n(self) -> int:
@@ -116,6 +121,8 @@ class Cell:
             parts.append(f"{self.no_result} without result")
         if self.incomplete:
             parts.append(f"{self.incomplete} incomplete")
+        if self.llm_proposals:
+            parts.append(f"{self.fallbacks}/{self.llm_proposals} LLM fallbacks")
         return ", ".join(parts)
 
 
@@ -181,9 +188,20 @@ def episodes_of(records: Sequence[Mapping[str, Any]], iterations: int) -> list[E
                 instance=instance,
                 status=status,
                 best=[r.get("best_cost") for r in recs[: iterations + 1]],
+                **_fallback_counts(recs),
             )
         )
     return episodes
+
+
+def _fallback_counts(records: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    """LLM proposals (those whose info has a `fallback` flag) and how many fell back."""
+    flags = [
+        bool(r["proposal"]["fallback"])
+        for r in records
+        if isinstance(r.get("proposal"), Mapping) and "fallback" in r["proposal"]
+    ]
+    return {"llm_proposals": len(flags), "fallbacks": sum(flags)}
 
 
 def summarise(records: Sequence[Mapping[str, Any]], iterations: int) -> Summary:
@@ -194,6 +212,8 @@ def summarise(records: Sequence[Mapping[str, Any]], iterations: int) -> Summary:
     cells: dict[tuple[tuple[str, str | None], str], Cell] = {}
     for e in episodes:
         cell = cells.setdefault(((e.method, e.model), e.task), Cell(values=[]))
+        cell.llm_proposals += e.llm_proposals
+        cell.fallbacks += e.fallbacks
         if e.status == "incomplete":
             cell.incomplete += 1
             continue
@@ -263,7 +283,9 @@ def markdown_table(summary: Summary) -> str:
     lines += [
         "",
         "n: episodes in the mean; failed: a rollout failed and ended the episode (its best "
-        "before the failure is in the mean); incomplete: not finished, not in the mean.",
+        "before the failure is in the mean); incomplete: not finished, not in the mean; "
+        "LLM fallbacks: proposals whose every model reply was unusable (malformed or a "
+        "repeat) and that fell back to a small perturbation.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -274,7 +296,8 @@ def csv_table(summary: Summary) -> str:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(
         ["method", "display_name", "model", "task", "mean", "std", "n", "failed",
-         "no_result", "incomplete", "best_in_task", "iterations"]
+         "no_result", "incomplete", "llm_proposals", "llm_fallbacks", "best_in_task",
+         "iterations"]
     )  # fmt: skip
     for row in summary.rows:
         for task in summary.tasks:
@@ -293,6 +316,8 @@ def csv_table(summary: Summary) -> str:
                     cell.failed,
                     cell.no_result,
                     cell.incomplete,
+                    cell.llm_proposals,
+                    cell.fallbacks,
                     summary.best_row(task) == row,
                     summary.iterations,
                 ]
