@@ -48,9 +48,14 @@ def convergence_plot(summary: Summary, path: str | Path) -> Path:
     """Save the convergence plot of every task of `summary` as a PNG at `path`."""
     path = Path(path)
     tasks = summary.tasks
-    fig = Figure(figsize=(4.2 * max(len(tasks), 1), 3.4), layout="constrained")
+    n_axes = max(len(tasks), 1)
+    cols = n_axes if n_axes <= 3 else 2
+    rows = -(-n_axes // cols)
+    fig = Figure(figsize=(4.6 * cols, 3.6 * rows), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, max(len(tasks), 1), squeeze=False)[0]
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax in axes[len(tasks) :]:
+        ax.set_visible(False)
     iterations = np.arange(summary.iterations + 1)
     for ax, task in zip(axes, tasks, strict=False):
         drawn = 0
