@@ -418,7 +418,7 @@ DESCRIBE_SCENE = (
 
 
 VERSION = (
-    f"rope-1 mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, "
+    f"rope-2 mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, "
     f"Euler 1 ms, {DURATION:g} s"
 )
 
@@ -514,6 +514,8 @@ class RopeSwingTask(_RopeSwingBase):
 
     ## Version history
     - rope-1: MuJoCo 4.0.1, UR5e from DH parameters, 25 ball-jointed capsules, Euler 1 ms, 4 s.
+    - rope-2: the same physics, bit for bit; its dataset rebuilt with theta* searched 5 % inside
+      the bounds first (`icpi.data.search`), so no theta* sits on a bound.
     """
 
     name = "rope-swing"
@@ -554,7 +556,7 @@ class RopeSwingGoalTask(_RopeSwingBase):
     `sweep_reachable_goals`) by `sample(seed)`; `instance(goal)` builds any other.
 
     ## Version history
-    - rope-1: as `rope-swing`'s.
+    - rope-1, rope-2: as `rope-swing`'s.
     """
 
     name = "rope-swing-gc"
