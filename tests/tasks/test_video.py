@@ -78,9 +78,7 @@ def test_a_gif_has_every_frame(rope_instance, tmp_path) -> None:
 def test_a_png_is_a_strip_of_key_frames(fixture, request, tmp_path) -> None:
     instance = request.getfixturevalue(fixture)
     out = tmp_path / "strip.png"
-    rendered = render_rollout(
-        instance, instance.task.theta_0, out, width=W, height=H, key_frames=4
-    )
+    rendered = render_rollout(instance, instance.task.theta_0, out, width=W, height=H, key_frames=4)
     strip = iio.imread(out)
     assert strip.shape[:2] == (H, 4 * W) and rendered.frames == 4
     assert rendered.times[0] == 0.0 and rendered.times[-1] == pytest.approx(
@@ -127,3 +125,16 @@ def test_icpi_render_writes_the_file_and_says_what_it_did(tmp_path) -> None:
     assert "3 frames" in result.output and "cost" in result.output
     bad = CliRunner().invoke(app, [*args[:-1], "0.1,fast,0.7", "--out", str(out)])
     assert bad.exit_code == 1 and "'fast'" in bad.output
+
+
+def test_recording_frames_are_the_nearest_rows_and_always_end_on_the_last() -> None:
+    from icpi.tasks.base import sample_indices
+
+    times = np.arange(0.0, 1.0005, 0.001)  # 1 ms rows, 0 .. 1.0 s
+    picks = sample_indices(times, 30.0)
+    np.testing.assert_allclose(times[picks][:4], [0.0, 0.033, 0.067, 0.1])
+    assert picks[-1] == len(times) - 1 and len(picks) == 31
+    # a last row less than half a frame after the last regular frame replaces it
+    assert len(sample_indices(np.arange(0.0, 1.0015, 0.001), 30.0)) == 31
+    assert sample_indices(np.array([0.0]), 30.0).tolist() == [0]
+    assert sample_indices(np.array([0.0, 0.5]), 30.0).tolist() == [0, 1]
