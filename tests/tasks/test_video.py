@@ -74,11 +74,13 @@ def test_a_gif_has_every_frame(rope_instance, tmp_path) -> None:
     assert frames.shape[1:3] == (H, W)
 
 
-@pytest.mark.parametrize("fixture", ["slide_instance", "rope_instance"])
-def test_a_png_is_a_strip_of_key_frames(fixture, request, tmp_path) -> None:
-    instance = request.getfixturevalue(fixture)
+@pytest.mark.parametrize("name", ["slide", "rope-swing-gc", "roll-gc"])
+def test_a_png_is_a_strip_of_key_frames(name, tmp_path) -> None:
+    """Every simulated task renders (the roll task through the same recording interface)."""
+    task = icpi.tasks.make(name)
+    instance = task.sample(1)
     out = tmp_path / "strip.png"
-    rendered = render_rollout(instance, instance.task.theta_0, out, width=W, height=H, key_frames=4)
+    rendered = render_rollout(instance, task.theta_0, out, width=W, height=H, key_frames=4)
     strip = iio.imread(out)
     assert strip.shape[:2] == (H, 4 * W) and rendered.frames == 4
     assert rendered.times[0] == 0.0 and rendered.times[-1] == pytest.approx(
