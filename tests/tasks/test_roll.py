@@ -272,3 +272,14 @@ def test_record_keeps_the_physics_for_rendering(task: roll.RollGoalTask) -> None
     with Renderer(recording.model, width=64, height=48) as renderer:
         frame = renderer.render_state(recording.states[-1], "top")
     assert frame.shape == (48, 64, 3)
+
+
+def test_shipped_dataset_is_hindsight_labelled_in_the_goal_region(task) -> None:
+    from icpi.data import load_for
+
+    data = load_for("roll-gc", task.version)
+    assert len(data) == 300 and data.meta["builder"] == "icpi.data.hindsight.build_hindsight"
+    low, high = data.meta["settings"]["goal_region"]
+    assert [low, high] == [list(c) for c in task.goal_region]
+    assert np.all(data.goal >= low) and np.all(data.goal <= high)
+    np.testing.assert_allclose(data.delta, data.theta_star - data.theta)
