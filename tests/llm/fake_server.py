@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 
@@ -15,15 +16,31 @@ class FakeServer:
         self.status = 200
         self.body: object = None
         self.text = " 0.004 -0.011 -0.060"
+        #: when set, the reply text is reply(request body) instead of `text`
+        self.reply = None
+        #: seconds each answer waits (lets concurrent requests overlap)
+        self.delay = 0.0
+        #: most requests in progress at once
+        self.peak = 0
+        self._busy = 0
+        self._lock = threading.Lock()
         outer = self
 
         class Handler(BaseHTTPRequestHandler):
             def do_POST(self):  # noqa: N802 - http.server's name
                 length = int(self.headers.get("Content-Length", 0))
                 request = json.loads(self.rfile.read(length))
-                outer.requests.append(
-                    {"path": self.path, "auth": self.headers.get("Authorization"), **request}
-                )
+                with outer._lock:
+                    outer.requests.append(
+                        {"path": self.path, "auth": self.headers.get("Authorization"), **request}
+                    )
+                    outer._busy += 1
+                    outer.peak = max(outer.peak, outer._busy)
+                if outer.delay:
+                    time.sleep(outer.delay)
+                with outer._lock:
+                    outer._busy -= 1
+                text = outer.reply(request) if outer.reply is not None else outer.text
                 body = (
                     outer.body
                     if outer.body is not None
@@ -34,7 +51,7 @@ class FakeServer:
                         "model": request.get("model"),
                         "choices": [
                             {
-                                "text": outer.text,
+                                "text": text,
                                 "index": 0,
                                 "logprobs": None,
                                 "finish_reason": "stop",
