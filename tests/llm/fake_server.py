@@ -20,6 +20,8 @@ class FakeServer:
         self.reply = None
         #: seconds each answer waits (lets concurrent requests overlap)
         self.delay = 0.0
+        #: path -> JSON body answered to a GET (e.g. "/v1/models"); others get 404
+        self.pages: dict[str, object] = {}
         #: most requests in progress at once
         self.peak = 0
         self._busy = 0
@@ -61,6 +63,19 @@ class FakeServer:
                 )
                 data = body.encode() if isinstance(body, str) else json.dumps(body).encode()
                 self.send_response(outer.status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def do_GET(self):  # noqa: N802
+                with outer._lock:
+                    outer.requests.append({"path": self.path, "method": "GET"})
+                if self.path not in outer.pages:
+                    self.send_error(404)
+                    return
+                data = json.dumps(outer.pages[self.path]).encode()
+                self.send_response(200)
                 self.send_header("Content-Type", "application/json")
                 self.send_header("Content-Length", str(len(data)))
                 self.end_headers()

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from dataclasses import replace
+
 import pytest
 
 import icpi.llm.embedded as embedded
@@ -66,3 +69,35 @@ def test_a_bad_thread_count_is_refused_before_loading(monkeypatch):
         embedded.EmbeddedGemma()
     with pytest.raises(LLMError, match="at least 1"):
         embedded.EmbeddedGemma(threads=0)
+
+
+@pytest.mark.llm
+def test_a_grammar_constrains_the_embedded_reply_and_constrain_off_refuses_one():
+    from icpi.llm.base import CompletionRequest
+
+    model = embedded.EmbeddedGemma()
+    assert model.accepts_grammar
+    grammar = 'root ::= num " " num\nnum ::= "-"? [0-9] "." [0-9] [0-9] [0-9]\n'
+    request = CompletionRequest("Pairs of numbers, one pair a line: hello world;", max_tokens=16)
+    reply = model.generate(replace(request, grammar=grammar))
+    assert re.fullmatch(r"-?[0-9]\.[0-9]{3} -?[0-9]\.[0-9]{3}", reply.text), reply.text
+    assert reply.timings["prompt_n"] > 0 and reply.cached is False
+    off = embedded.EmbeddedGemma(constrain=False)
+    assert off.accepts_grammar is False and off._server is model._server
+    with pytest.raises(LLMError, match="constrain off"):
+        off.generate(replace(request, grammar=grammar))
+
+
+@pytest.mark.llm
+def test_greedy_replies_do_not_depend_on_the_previous_prompt():
+    # llama.cpp's prompt cache (off by default) would evaluate only the new tail of a prompt
+    # sharing a prefix with the previous one, and its greedy reply could change
+    from icpi.llm.base import CompletionRequest
+
+    model = embedded.EmbeddedGemma()
+    head = "Numbers: " + " ".join(f"{i * 0.137:.3f}" for i in range(40))
+    first, second = CompletionRequest(head + " ;", max_tokens=8), CompletionRequest(head + ";")
+    alone = model.generate(second).text
+    model.generate(first)
+    after = model.generate(second)
+    assert after.text == alone and after.timings.get("cache_n", 0) == 0

@@ -8,7 +8,7 @@ import pytest
 from fake_server import FakeServer
 
 from icpi.llm import make_model
-from icpi.llm.base import LLMError
+from icpi.llm.base import CompletionRequest, LLMError
 from icpi.llm.openai_compat import OpenAICompatible
 
 
@@ -112,3 +112,84 @@ def test_a_real_llama_cpp_server_gives_the_in_process_greedy_answer():
     remote = OpenAICompatible("gemma", f"{url}/v1", timeout=120, retries=0)
     prompt = "a b c a b c a b c a b"
     assert remote.complete(prompt, max_tokens=16) == embedded.complete(prompt, max_tokens=16)
+
+
+GRAMMAR = 'root ::= "1"'
+
+
+def serve_models(server, owner, version=None):
+    server.pages["/v1/models"] = {"object": "list", "data": [{"id": "m", "owned_by": owner}]}
+    if version is not None:
+        server.pages["/version"] = {"version": version}
+
+
+@pytest.mark.parametrize(
+    "owner, version, field",
+    [
+        ("llamacpp", None, "grammar"),
+        ("vllm", "0.11.0", "structured_outputs"),
+        ("vllm", "0.24.1", "structured_outputs"),
+        ("vllm", None, "structured_outputs"),
+        ("vllm", "0.8.5", "guided_grammar"),
+    ],
+)
+def test_the_grammar_goes_where_the_server_kind_takes_it(server, owner, version, field):
+    serve_models(server, owner, version)
+    model = OpenAICompatible("m", server.url, timeout=5, retries=0)
+    assert model.accepts_grammar and model.server_kind == {"llamacpp": "llama.cpp"}.get(
+        owner, owner
+    )
+    model.generate(CompletionRequest("x", grammar=GRAMMAR))
+    body = server.requests[-1]
+    expected = {"grammar": GRAMMAR} if field == "structured_outputs" else GRAMMAR
+    assert body[field] == expected
+    assert not {"grammar", "structured_outputs", "guided_grammar"} - {field} & set(body)
+    model.generate(CompletionRequest("x"))  # no grammar asked: none sent
+    assert not {"grammar", "structured_outputs", "guided_grammar"} & set(server.requests[-1])
+    assert server.requests[-1]["cache_prompt"] is False
+
+
+def test_auto_sends_no_grammar_to_a_server_of_unknown_kind_and_on_refuses_it(server):
+    serve_models(server, "ollama")
+    model = make_model(f"openai:m@{server.url}")  # auto
+    assert model.accepts_grammar is False and model.server_kind == "unknown"
+    with pytest.raises(LLMError, match="does not take a grammar"):
+        model.generate(CompletionRequest("x", grammar=GRAMMAR))
+    with pytest.raises(LLMError, match="constrain is on.*not a llama.cpp or vLLM server"):
+        make_model(f"openai:m@{server.url}", constrain="on")
+    del server.pages["/v1/models"]  # no /models page at all: unknown too
+    assert OpenAICompatible("m", server.url, timeout=5, retries=0).accepts_grammar is False
+
+
+def test_constrain_off_never_asks_the_server_what_it_is(server):
+    model = make_model(f"openai:m@{server.url}", constrain="off")
+    assert model.accepts_grammar is False and model.server_kind == "unprobed"
+    assert server.requests == []
+
+
+def test_openai_itself_takes_no_grammar():
+    model = OpenAICompatible("gpt-4o", "https://api.openai.com/v1", constrain="auto")
+    assert model.accepts_grammar is False  # decided without a request
+    with pytest.raises(LLMError, match="constrain is on.*OpenAI"):
+        OpenAICompatible("gpt-4o", "https://api.openai.com/v1", constrain="on")
+
+
+def test_a_server_rejecting_the_grammar_says_to_try_constrain_off(server):
+    serve_models(server, "llamacpp")
+    server.status = 400
+    server.body = {"error": {"message": "failed to parse grammar", "type": "invalid_request"}}
+    model = OpenAICompatible("m", server.url, timeout=5, retries=3)
+    with pytest.raises(LLMError, match="HTTP 400: failed to parse grammar.*constrain off"):
+        model.generate(CompletionRequest("x", grammar="root ::= ((("))
+    assert len([r for r in server.requests if r.get("method") != "GET"]) == 1  # not retried
+
+
+def test_bad_options_are_refused():
+    with pytest.raises(LLMError, match="constrain must be one of auto, on, off"):
+        OpenAICompatible("m", "http://127.0.0.1:1/v1", constrain="yes")
+    with pytest.raises(LLMError, match="timeout must be a positive"):
+        OpenAICompatible("m", "http://127.0.0.1:1/v1", timeout=0)
+    with pytest.raises(LLMError, match="retries must be an integer >= 0"):
+        OpenAICompatible("m", "http://127.0.0.1:1/v1", retries=-1)
+    with pytest.raises(LLMError, match="constrain must be one of"):
+        make_model("embedded", constrain="maybe")
