@@ -196,7 +196,8 @@ class OpenAICompatible(LanguageModel):
         return "unknown", None
 
     def _get_json(self, url: str) -> object:
-        """A GET through the same fault handling; None when the server has no such page."""
+        """A GET through the same fault handling; None when the server does not serve the page
+        (or not to us: a 4xx other than 408, 409, 429)."""
         headers = {"Authorization": f"Bearer {self._api_key}", "Accept": "application/json"}
 
         def attempt() -> object:
@@ -205,9 +206,9 @@ class OpenAICompatible(LanguageModel):
                 with urllib.request.urlopen(request, timeout=self.timeout) as response:
                     body = response.read()
             except urllib.error.HTTPError as exc:
-                if exc.code in (404, 405, 501):
-                    return None
-                raise _Retryable.from_status(exc.code, exc.reason, exc.headers) from exc
+                if _retryable_status(exc.code) and exc.code != 501:
+                    raise _Retryable.from_status(exc.code, exc.reason, exc.headers) from exc
+                return None  # no such page (404, 405, 501) or not for us (401, 403): unknown
             except (urllib.error.URLError, OSError) as exc:
                 raise _Retryable(f"connection failed ({_reason(exc)})") from exc
             try:
