@@ -158,3 +158,16 @@ def test_a_task_that_cannot_record_is_refused_with_the_way_out():
     instance = types.SimpleNamespace(task=FakeTask())
     with pytest.raises(FigureError, match="--frames 0"):
         _task_frames(instance, np.zeros(2), 3)
+
+
+def test_key_frames_include_the_moment_the_error_is_measured():
+    import types
+
+    from icpi.experiments.qualitative import key_frame_times, outcome_time
+
+    times = np.linspace(0.0, 4.0, 401)
+    states = np.stack([np.cos(times), np.sin(times)], axis=1)  # a tip passing the goal at 1.3 s
+    goal = np.array([np.cos(1.3), np.sin(1.3)]) + 0.01
+    rollout = types.SimpleNamespace(times=times, states=states, goal=goal, error=states[130] - goal)
+    assert outcome_time(rollout) == pytest.approx(1.3)
+    assert key_frame_times(rollout, 4) == pytest.approx([0.0, 1.3, 2.667, 4.0], abs=1e-3)

@@ -164,10 +164,22 @@ def replay_episode(
     return Replayed(task, instance, method, model, iterations)
 
 
+def outcome_time(rollout: Any) -> float:
+    """The time (s) of the state sample nearest to s_t = goal + error: when the puck came to
+    rest, or when the rope tip passed closest to the goal."""
+    outcome = np.asarray(rollout.goal, dtype=float) + np.asarray(rollout.error, dtype=float)
+    states = np.asarray(rollout.states, dtype=float)
+    return float(rollout.times[int(np.argmin(np.linalg.norm(states - outcome, axis=1)))])
+
+
 def key_frame_times(rollout: Any, n: int) -> np.ndarray:
-    """`n` times evenly spaced over the rollout, from its first to its last state (s)."""
+    """`n` times over the rollout (s): evenly spaced from its first to its last state, the
+    one nearest to the outcome's time (`outcome_time`) moved onto it."""
     times = np.asarray(rollout.times, dtype=float)
-    return np.linspace(times[0], times[-1], n)
+    keys = np.linspace(times[0], times[-1], n)
+    if n > 1:
+        keys[int(np.argmin(np.abs(keys - outcome_time(rollout))))] = outcome_time(rollout)
+    return np.sort(keys)
 
 
 def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, list]:
@@ -188,7 +200,11 @@ def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, 
     except TaskError as exc:  # e.g. a real system: `TaskInstance.record` refuses by name
         raise FigureError(f"{exc}; draw the figure without frames (--frames 0)") from exc
     times = np.asarray(recording.times, dtype=float)
-    picks = np.unique(np.round(np.linspace(0, len(times) - 1, n)).astype(int))
+    if getattr(recording, "rollout", None) is not None:
+        keys = key_frame_times(recording.rollout, n)
+    else:
+        keys = np.linspace(times[0], times[-1], n)
+    picks = np.unique([int(np.argmin(np.abs(times - t))) for t in keys])
     width, height = FRAME_SIZE
     with Renderer(recording.model, width=width, height=height) as renderer:
         frames = [
@@ -224,7 +240,7 @@ def draw(
     task, its = replayed.task, replayed.iterations
     unit = getattr(task, "cost_unit", "m")
     best, first = replayed.best, replayed.first
-    rendered: list[tuple[str, np.ndarray, list[np.ndarray]]] = []
+    rendered: list[tuple[str, np.ndarray, list[np.ndarray], float]] = []
     if frames is not None:
         for it in [first] if first is best else [first, best]:
             if it.rollout is None:
@@ -233,9 +249,9 @@ def draw(
             name = "first (theta_0)" if it is first else "best"
             title = (f"{name}: iteration {it.iteration}, theta = {_theta_text(it.theta)}, "
                      f"cost {it.cost:.4f} {unit}")  # fmt: skip
-            rendered.append((title, np.asarray(times), list(images)))
+            rendered.append((title, np.asarray(times), list(images), outcome_time(it.rollout)))
 
-    columns = max((len(images) for _, _, images in rendered), default=0)
+    columns = max((len(images) for _, _, images, _ in rendered), default=0)
     fig = Figure(figsize=(10.5 + 2.0 * columns, 5.2), layout="constrained")
     FigureCanvasAgg(fig)
     rows = max(len(rendered), 1)
@@ -308,13 +324,15 @@ def draw(
     zoom.set_title("around the goal", fontsize="medium")
     fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=zoom, label="iteration", shrink=0.8)
 
-    for row, (title, times, images) in enumerate(rendered):
+    for row, (title, times, images, t_outcome) in enumerate(rendered):
+        at_outcome = int(np.argmin(np.abs(times - t_outcome)))
         for col, (t, image) in enumerate(zip(times, images, strict=True)):
             frame_ax = fig.add_subplot(grid[row, 2 + col])
             frame_ax.imshow(image)
             frame_ax.set_xticks([])
             frame_ax.set_yticks([])
-            frame_ax.set_xlabel(f"t = {t:.2f} s", fontsize="small")
+            marked = " (s_t)" if col == at_outcome else ""
+            frame_ax.set_xlabel(f"t = {t:.2f} s{marked}", fontsize="small")
             if col == 0:
                 frame_ax.set_title(title, fontsize="small", loc="left")
     path.parent.mkdir(parents=True, exist_ok=True)
