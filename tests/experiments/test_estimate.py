@@ -95,3 +95,12 @@ def test_queries_per_proposal_count_the_recorded_attempts():
         {"method": "halfway", "proposal": None},
     ]
     assert estimate.queries_per_proposal(records) == {"icpi": 1.5, "icsi": 3.0}
+
+
+def test_free_text_replies_cost_about_two_queries_per_proposal():
+    constrained = estimate.estimate(plans(), instances=[0], iterations=4, models=["embedded"])
+    free = [TaskPlan(task=p.task, methods=p.methods, model_options={"constrain": "off"})
+            for p in plans()]  # fmt: skip
+    unconstrained = estimate.estimate(free, instances=[0], iterations=4, models=["embedded"])
+    assert by_key(constrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 1.3)
+    assert by_key(unconstrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 2.0)

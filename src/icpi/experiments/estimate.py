@@ -21,9 +21,10 @@ hand, named in the printout:
   proposal measured on this project's 2-core development machine by
   ``benchmarks/proposal_times.py`` (`MEASURED_PROPOSE_S`);
 * ``embedded model`` -- LLM proposals on the embedded model: queries per proposal (1 + the
-  retries after unusable replies, `QUERIES_PER_PROPOSAL`, measured from the records of a
-  run's ``proposal.attempts``) x `EMBEDDED_QUERY_S`, the measured seconds of one
-  embedded-model answer to a ~1,080-token prompt on 2 idle cores (docs/language-models.md);
+  retries after unusable replies, measured from the records of runs' ``proposal.attempts``:
+  about 1.3 with grammar-constrained replies, the default, 2 with ``--constrain off``)
+  x `EMBEDDED_QUERY_S`, the measured seconds of one embedded-model answer to a ~1,080-token
+  prompt on 2 idle cores (docs/language-models.md);
 * ``guess`` -- an LLM method on an endpoint model (``openai:...``): `ENDPOINT_QUERY_S` seconds
   per query, a guess of a hosted model's latency for a ~1,000-token prompt and a one-line
   reply; network and queueing time is not measured;
@@ -60,11 +61,15 @@ EMBEDDED_QUERY_S = 3.8
 #: own rate was measured; others count `DEFAULT_QUERIES_PER_PROPOSAL`
 QUERIES_PER_PROPOSAL: dict[str, float] = {}
 
-#: ICPI on the embedded model without constrained decoding (replies free text, strictly
-#: parsed, up to 3 retries): 19 queries for 9 proposals on slide (K=10, this project's
-#: 2-core machine), and 116 for 60 in an earlier quickstart run (its records'
-#: ``proposal.attempts``); about 2 queries per proposal
+#: queries per proposal of an LLM method whose replies are free text (``--constrain off``, or
+#: an endpoint that takes no grammar), strictly parsed with up to 3 retries: ICPI on the
+#: embedded model made 19 queries for 9 proposals on slide (K=10, this project's 2-core
+#: machine), and 116 for 60 in an earlier quickstart run (the records' ``proposal.attempts``)
 DEFAULT_QUERIES_PER_PROPOSAL = 2.0
+#: the same with grammar-constrained replies (the embedded model's default, ``--constrain
+#: auto``): every reply parses; ICPI made 13 queries for 10 proposals on slide (K=10), the
+#: retries all resampling replies that repeated an executed policy
+CONSTRAINED_QUERIES_PER_PROPOSAL = 1.3
 
 #: seconds per query assumed for an endpoint model (a guess, see above)
 ENDPOINT_QUERY_S = 1.5
@@ -191,6 +196,7 @@ def estimate(
     unknown: list[str] = []
     for plan in plans:
         task = plan.task
+        constrain = str(getattr(plan, "model_options", {}).get("constrain", "auto"))
         if task.name in recorded_rollout:
             per_rollout, rollout_source = recorded_rollout[task.name], "recorded"
         elif measure:
@@ -208,8 +214,15 @@ def estimate(
             key = (task.name, name, model)
             per_query = 0.0
             if llm:
+                constrained = model == "embedded" and constrain != "off"
                 per_query = recorded_queries.get(
-                    name, QUERIES_PER_PROPOSAL.get(name, DEFAULT_QUERIES_PER_PROPOSAL)
+                    name,
+                    QUERIES_PER_PROPOSAL.get(
+                        name,
+                        CONSTRAINED_QUERIES_PER_PROPOSAL
+                        if constrained
+                        else DEFAULT_QUERIES_PER_PROPOSAL,
+                    ),
                 )
             if key in recorded_propose:
                 per_proposal, source = recorded_propose[key], "recorded"
