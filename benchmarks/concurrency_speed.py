@@ -38,8 +38,6 @@ def main() -> None:
                         help="seconds a request may take (a busy machine is slow)")  # fmt: skip
     args = parser.parse_args()
 
-    from icpi.llm.local_server import LocalServer
-
     from icpi.experiments import (
         PlanRequest,
         SerialExecutor,
@@ -47,6 +45,7 @@ def main() -> None:
         read_results,
         run_benchmark,
     )
+    from icpi.llm.local_server import LocalServer
 
     rows = []
     with LocalServer(n_parallel=args.slots, threads=args.threads) as server, \

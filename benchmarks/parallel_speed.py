@@ -53,9 +53,7 @@ def main() -> None:
         (f"{args.workers} worker processes", lambda: ProcessExecutor(args.workers)),
     ]
     if not args.no_ray:
-        runs.append(
-            (f"local Ray, {args.workers} CPUs", lambda: RayExecutor(cpus=args.workers))
-        )
+        runs.append((f"local Ray, {args.workers} CPUs", lambda: RayExecutor(cpus=args.workers)))
     rollouts = len(methods) * args.instances * (args.iterations + 1)
     print(f"task {args.task}; methods {', '.join(methods)}; N={args.instances}, "
           f"K={args.iterations}: {rollouts} rollouts per run")  # fmt: skip

@@ -250,7 +250,10 @@ def test_several_models_run_every_llm_method_once_each_and_resume(tmp_path, monk
     assert "models fake, embedded" in result.output
     recs = records(out)
     assert {(r["method"], r["model"]) for r in recs} == {
-        ("halfway", None), ("ctrl-c", None), ("fake-llm", "fake"), ("fake-llm", "embedded")
+        ("halfway", None),
+        ("ctrl-c", None),
+        ("fake-llm", "fake"),
+        ("fake-llm", "embedded"),
     }
     assert len(recs) == 4 * 2 * 4
     # the report has one row per (method, model)

@@ -68,6 +68,11 @@ def records(folder):
     return rows
 
 
+def completions(server) -> int:
+    """Completion requests the server has answered (GET /models probes are not model calls)."""
+    return sum(1 for r in server.requests if r.get("method") != "GET")
+
+
 @pytest.fixture
 def server():
     s = FakeServer()
@@ -86,11 +91,11 @@ def test_an_identical_rerun_into_a_new_folder_asks_the_model_nothing(server, tmp
     cache = tmp_path / "cache"
     first = benchmark(server, tmp_path / "a", "--cache", cache)
     assert first.exit_code == 0, first.output
-    asked = len(server.requests)
+    asked = completions(server)
     assert asked >= 2
     second = benchmark(server, tmp_path / "b", "--cache", cache)
     assert second.exit_code == 0, second.output
-    assert len(server.requests) == asked  # 0 model calls
+    assert completions(server) == asked  # 0 model calls
     a, b = records(tmp_path / "a"), records(tmp_path / "b")
     attempts_a = [att for r in a if r["proposal"] for att in r["proposal"]["attempts"]]
     attempts_b = [att for r in b if r["proposal"] for att in r["proposal"]["attempts"]]
@@ -107,9 +112,9 @@ def test_an_identical_rerun_into_a_new_folder_asks_the_model_nothing(server, tmp
 
 def test_no_cache_asks_again_and_a_changed_constrain_refuses_the_resume(server, tmp_path):
     assert benchmark(server, tmp_path / "a", "--no-cache", "--constrain", "off").exit_code == 0
-    asked = len(server.requests)
+    asked = completions(server)
     assert benchmark(server, tmp_path / "b", "--no-cache", "--constrain", "off").exit_code == 0
-    assert len(server.requests) == 2 * asked
+    assert completions(server) == 2 * asked
     assert json.loads((tmp_path / "a" / "config.json").read_text())["constrain"] == "off"
     result = invoke("benchmark", "--out", tmp_path / "a", "--constrain", "auto", "--no-cache")
     assert result.exit_code == 1 and "config differs in constrain" in result.output
@@ -127,7 +132,7 @@ def test_no_cache_asks_again_and_a_changed_constrain_refuses_the_resume(server, 
 def test_bad_model_options_are_one_error_line(server, tmp_path, args, message):
     result = benchmark(server, tmp_path / "a", *args)
     assert result.exit_code == 1 and message in result.output
-    assert len(server.requests) == 0
+    assert completions(server) == 0
 
 
 def test_constrain_on_refuses_a_server_without_grammars_before_running(server, tmp_path):

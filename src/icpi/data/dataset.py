@@ -367,9 +367,11 @@ def _split_states(flat: np.ndarray, offsets: np.ndarray, n: int) -> list[np.ndar
         )
     steps = np.diff(offsets)
     if offsets[0] != 0 or offsets[-1] != len(flat) or np.any(steps <= 0):
-        where = f", first not rising at index {int(np.argmax(steps <= 0)) + 1}" if np.any(
-            steps <= 0
-        ) else ""
+        where = (
+            f", first not rising at index {int(np.argmax(steps <= 0)) + 1}"
+            if np.any(steps <= 0)
+            else ""
+        )
         raise DatasetError(
             f"state_offsets must rise strictly from 0 to {len(flat)} (the number of states), "
             f"got {offsets[0]} .. {offsets[-1]}{where}"

@@ -649,9 +649,7 @@ def warn_lost(job: EpisodeJob, reason: str, losses: int) -> None:
     )
 
 
-def executor_for(
-    *, workers: int = 1, concurrency: int = 1, ray: str | None = None
-) -> Executor:
+def executor_for(*, workers: int = 1, concurrency: int = 1, ray: str | None = None) -> Executor:
     """The executor of the command line's ``--workers N``, ``--concurrency N`` and
     ``--ray ADDRESS`` (``local``: a local instance; with ``--workers N``: N CPUs and N
     episodes at once). ``--concurrency`` (threads in this process) goes with neither."""

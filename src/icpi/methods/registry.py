@@ -120,8 +120,7 @@ class MethodOption:
                 value = text
         except ValueError:
             raise MethodError(
-                f"option {self.name!r} of method {method!r} takes {_TEXTS[self.type]}, got "
-                f"{text!r}"
+                f"option {self.name!r} of method {method!r} takes {_TEXTS[self.type]}, got {text!r}"
             ) from None
         return self.check(value, method)
 

@@ -1,10 +1,10 @@
 """Simulated and real systems: sample a hidden task, roll out a policy, score it.
 
-    >>> import icpi.tasks
-    >>> task = icpi.tasks.make("slide")
-    >>> instance = task.sample(seed=0)
-    >>> result = instance.rollout(task.theta_0)
-    >>> result.cost, result.error
+>>> import icpi.tasks
+>>> task = icpi.tasks.make("slide")
+>>> instance = task.sample(seed=0)
+>>> result = instance.rollout(task.theta_0)
+>>> result.cost, result.error
 """
 
 from __future__ import annotations

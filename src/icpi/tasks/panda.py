@@ -333,9 +333,7 @@ class ArmKinematics:
                 # the rotation vector to the target frame, to first order: (1/2) sum of
                 # axis_i x target_i over the site's three axes (x = heading, z = axis)
                 frame = site_xmat.reshape(3, 3)
-                e_rot = 0.5 * (
-                    e_rot + np.cross(frame[:, 0], heading) + np.cross(frame[:, 1], side)
-                )
+                e_rot = 0.5 * (e_rot + np.cross(frame[:, 0], heading) + np.cross(frame[:, 1], side))
             err_norm = np.sqrt(max(e_pos @ e_pos, e_rot @ e_rot))
             if err_norm < tol:
                 return q

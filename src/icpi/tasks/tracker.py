@@ -67,9 +67,7 @@ class BallTracker:
     def __post_init__(self) -> None:
         if not 0 <= self.ramp[0] < self.ramp[1] <= 255:
             raise InputError(f"ramp must satisfy 0 <= low < high <= 255, got {self.ramp}")
-        if self.expected_area is not None and not (
-            self.expected_area > 0 and self.area_ratio > 1
-        ):
+        if self.expected_area is not None and not (self.expected_area > 0 and self.area_ratio > 1):
             raise InputError(
                 f"expected_area must be > 0 and area_ratio > 1, got {self.expected_area}, "
                 f"{self.area_ratio}"
