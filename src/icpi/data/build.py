@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from icpi.data.dataset import ImprovementDataset
+from icpi.data.dataset import ExampleRows, ImprovementDataset
 from icpi.data.search import brute_force, on_bound, search_settings
 from icpi.errors import InputError
 from icpi.tasks.base import PolicySpace, SimulationError, Task
@@ -70,19 +70,7 @@ def build_dataset(
             f"held-out test instances), got first_seed={first_seed}"
         )
     space = task.space
-    rows: dict[str, list] = {
-        k: []
-        for k in (
-            "theta",
-            "error",
-            "delta",
-            "theta_star",
-            "cost",
-            "goal",
-            "instance_seed",
-            "states",
-        )
-    }
+    rows = ExampleRows()
     star_costs: list[float] = []
     stars: list[np.ndarray] = []
     failed_rollouts = 0
@@ -114,14 +102,7 @@ def build_dataset(
                 if redraws > MAX_REDRAWS:
                     raise
                 continue
-            rows["theta"].append(result.theta)
-            rows["error"].append(result.error)
-            rows["delta"].append(theta_star - result.theta)
-            rows["theta_star"].append(theta_star)
-            rows["cost"].append(result.cost)
-            rows["goal"].append(result.goal)
-            rows["instance_seed"].append(seed)
-            rows["states"].append(np.asarray(result.states, dtype=float))
+            rows.add(result, theta_star, seed)
             kept += 1
         if progress is not None:
             progress(j + 1, n_instances)
@@ -147,14 +128,4 @@ def build_dataset(
         "build_seconds": round(elapsed, 1),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    states = rows.pop("states")
-    return ImprovementDataset(
-        task=task.name,
-        task_version=task.version,
-        states=states,
-        meta=meta,
-        **{
-            k: np.asarray(v, dtype=np.int64 if k == "instance_seed" else float)
-            for k, v in rows.items()
-        },
-    )
+    return rows.dataset(task.name, task.version, meta)

@@ -397,3 +397,51 @@ def load_for(
             f"the task is now version {task_version!r}; {_rebuild_hint(task_name)}"
         )
     return dataset
+
+
+class ExampleRows:
+    """A dataset gathered one example at a time (the builders' accumulator).
+
+    `add` takes a rollout (its theta, e, cost and states s_0..s_T) with its label theta* on the
+    instance `instance_seed`; delta = theta* - theta. `goal` is the example's goal tau_g, the
+    rollout's own unless a builder relabels it (hindsight, paper Sec. 4.4).
+    """
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list] = {name: [] for name in (*_ARRAYS, "states")}
+
+    def __len__(self) -> int:
+        return len(self._rows["cost"])
+
+    def add(
+        self,
+        rollout: Any,
+        theta_star: np.ndarray,
+        instance_seed: int,
+        goal: np.ndarray | None = None,
+    ) -> None:
+        rows = self._rows
+        rows["theta"].append(rollout.theta)
+        rows["error"].append(rollout.error)
+        rows["delta"].append(theta_star - rollout.theta)
+        rows["theta_star"].append(theta_star)
+        rows["cost"].append(rollout.cost)
+        rows["goal"].append(rollout.goal if goal is None else goal)
+        rows["instance_seed"].append(instance_seed)
+        rows["states"].append(np.asarray(rollout.states, dtype=float))
+
+    @property
+    def costs(self) -> np.ndarray:
+        """The cost of every example so far (task units)."""
+        return np.asarray(self._rows["cost"], dtype=float)
+
+    def dataset(self, task: str, task_version: str, meta: dict) -> ImprovementDataset:
+        """The examples as a validated dataset of `task` at `task_version`."""
+        arrays = {
+            name: np.asarray(self._rows[name], dtype=np.int64 if name == "instance_seed" else float)
+            for name in _ARRAYS
+        }
+        return ImprovementDataset(
+            task=task, task_version=task_version, states=list(self._rows["states"]), meta=meta,
+            **arrays,
+        )  # fmt: skip

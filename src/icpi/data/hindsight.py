@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from icpi.data.build import MAX_REDRAWS, NEAR_SCALE_MAX, NEAR_SCALE_MIN, TRAINING_SEED_START
-from icpi.data.dataset import DatasetError, ImprovementDataset
+from icpi.data.dataset import DatasetError, ExampleRows, ImprovementDataset
 from icpi.errors import InputError
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
@@ -325,19 +325,7 @@ def build_hindsight(
         else None
     )
     started = time.perf_counter()
-    rows: dict[str, list] = {
-        k: []
-        for k in (
-            "theta",
-            "error",
-            "delta",
-            "theta_star",
-            "cost",
-            "goal",
-            "instance_seed",
-            "states",
-        )
-    }
+    rows = ExampleRows()
     failures = {"guide": 0, "alternative": 0}
     outside = {"guide": 0, "alternative": 0}
     executed = {"guide": 0, "alternative": 0}
@@ -428,19 +416,12 @@ def build_hindsight(
                 lambda a, g=g, k=k, t=theta_g: draw_alternative(task, settings, t, g, k, a),
                 lambda theta, goal=goal, seed=seed: run_alternative(theta, goal, seed),
             )
-            rows["theta"].append(alt.theta)
-            rows["error"].append(alt.error)
-            rows["delta"].append(theta_g - alt.theta)
-            rows["theta_star"].append(theta_g)
-            rows["cost"].append(alt.cost)
-            rows["goal"].append(goal)
-            rows["instance_seed"].append(seed)
-            rows["states"].append(np.asarray(alt.states, dtype=float))
+            rows.add(alt, theta_g, seed, goal=goal)
         if progress is not None:
             progress(g + 1, settings.guides)
     elapsed = time.perf_counter() - started
     spread = np.ptp(np.array(outcomes), axis=0) if outcomes else np.zeros(task.state_dim)
-    costs = np.asarray(rows["cost"], dtype=float)
+    costs = rows.costs
     meta: dict[str, Any] = {
         "builder": BUILDER,
         "settings": settings.as_json(),
@@ -460,14 +441,4 @@ def build_hindsight(
     }
     if book is not None:
         meta["settings"]["journal"] = book.path.name
-    states = rows.pop("states")
-    return ImprovementDataset(
-        task=task.name,
-        task_version=str(task.version),
-        states=states,
-        meta=meta,
-        **{
-            k: np.asarray(v, dtype=np.int64 if k == "instance_seed" else float)
-            for k, v in rows.items()
-        },
-    )
+    return rows.dataset(task.name, str(task.version), meta)

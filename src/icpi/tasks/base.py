@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -136,6 +137,52 @@ class TaskInstance(ABC):
         """
         raise TaskError(f"task {self.task.name!r} cannot record its rollouts for rendering")
 
+
+
+class SimulatedInstance(TaskInstance):
+    """An instance whose rollouts run in a compiled MuJoCo scene.
+
+    A subclass implements `execute`: the rollout of theta and, with `keep_physics`, every
+    full-physics state of it (rows of ``mj_getState(FULLPHYSICS)``, time first); `rollout`
+    and `record` are built on it. The default constructor and `sim` fit a task whose
+    ``simulation(tau)`` compiles one scene per hidden parameters (slide, rope-swing).
+    """
+
+    def __init__(self, task: Task, seed: int, tau: dict[str, float], goal: np.ndarray) -> None:
+        self.task = task
+        self.seed = seed
+        self.tau = tau
+        self.goal = np.asarray(goal, dtype=float)
+
+    @cached_property
+    def sim(self) -> Any:
+        """The compiled scene of this instance (a goal-conditioned task shares one)."""
+        return self.task.simulation(self.tau)
+
+    @property
+    def physics_model(self) -> Any:
+        """The `mujoco.MjModel` that `record`'s states belong to."""
+        return self.sim.model
+
+    @abstractmethod
+    def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, Any]:
+        """The rollout of theta and (with `keep_physics`) its full-physics states."""
+
+    def rollout(self, theta: object) -> Rollout:
+        return self.execute(theta)[0]
+
+    def record(self, theta: object, rate: float = 30.0) -> Recording:
+        rate = check_rate(rate)
+        rollout, physics = self.execute(theta, keep_physics=True)
+        picks = sample_indices(physics[:, 0], rate)
+        return Recording(
+            rollout=rollout,
+            model=self.physics_model,
+            states=physics[picks],
+            times=physics[picks, 0],
+            camera=self.task.camera,
+            rate=rate,
+        )
 
 class Task(ABC):
     """A family of task instances sharing a policy space, a cost and an error encoding."""

@@ -80,22 +80,20 @@ from scipy.interpolate import CubicSpline
 from icpi.tasks import panda, sim
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
-    Recording,
     Rollout,
+    SimulatedInstance,
     SimulationError,
     Task,
     TaskError,
     TaskInstance,
     check_goal,
-    check_rate,
     check_seed,
     coordinates,
     interactions_paragraph,
-    sample_indices,
 )
 from icpi.tasks.camera import PinholeCamera
 from icpi.tasks.render import Renderer
-from icpi.tasks.slide import CORNER_BLEND, SPACE, THETA_0, path_timing
+from icpi.tasks.slide import SPACE, THETA_0, joint_reference, tracking_error
 from icpi.tasks.tracker import BallTracker, TrackingError
 
 #: the scene (beside this module)
@@ -133,8 +131,6 @@ REST_SPEED = 1e-3
 REST_CAP = 20.0
 #: IK solutions along the path parameter s in [0, 1], splined into q(s)
 IK_KNOTS = 41
-#: the splined tool path must stay this close to the paper's line, m
-PATH_TOLERANCE = 1e-3
 #: chunk of simulated time between checks for rest, s
 _CHUNK = 1.0
 
@@ -444,30 +440,11 @@ class BallRoll:
         in `duration` (s), then holds; simulate until the ball rests."""
         p0 = self.tool_start(angle)
         spline, path_error = self.plan(p0, angle, distance)
-        if path_error > PATH_TOLERANCE:
-            raise SimulationError(
-                f"the splined tool path deviates {path_error * 1e3:.2f} mm from the line "
-                f"(tolerance {PATH_TOLERANCE * 1e3:.1f} mm) for angle {angle} rad, "
-                f"distance {distance} m"
-            )
-        dspline = spline.derivative()
-        dt = self.dt
-        motion_time = duration + CORNER_BLEND
-        n_push = int(np.ceil(motion_time / dt))
-        n_first = n_push + int(round(_CHUNK / dt))
-        # the control of step k acts over [k dt, (k+1) dt]: aim at the reference at (k+1) dt
-        t_ref = dt * np.arange(1, n_first + 1)
-        s_ref, sdot_ref = path_timing(t_ref, duration)
-        q_ref = spline(s_ref)
-        control = np.hstack([q_ref, dspline(s_ref) * sdot_ref[:, None]])
-        hold = np.concatenate([spline(1.0), np.zeros(7)])
-        max_speed_ratio = float(
-            np.max(np.abs(dspline(np.linspace(0, 1, 101))) / duration / panda.QDOT_MAX)
-        )
-        full = self._simulate(spline(0.0), control, hold, motion_time)
-        n_track = min(n_push, full.shape[0] - 1)
+        ref = joint_reference(spline, path_error, angle, distance, duration, self.dt)
+        full = self._simulate(spline(0.0), ref.control, ref.hold, ref.motion_time)
+        n_track = min(ref.n_push, full.shape[0] - 1)
         q_act = full[1 : n_track + 1][:, self.index.qpos(*self.kin.joints)]
-        tracking = float(np.max(np.abs(q_act - q_ref[:n_track]))) if n_track else 0.0
+        tracking = tracking_error(q_act, ref.q_ref)
         ball = self._ball(full)
         low, high = self.playing_surface()
         cushion = bool(np.any(ball <= low + 1e-3) or np.any(ball >= high - 1e-3))
@@ -477,7 +454,7 @@ class BallRoll:
             sim_steps=full.shape[0] - 1,
             tracking_error=tracking,
             path_error=path_error,
-            max_speed_ratio=max_speed_ratio,
+            max_speed_ratio=ref.max_speed_ratio,
             cushion_contact=cushion,
         )
 
@@ -499,7 +476,7 @@ class BallRoll:
 # -------------------------------------------------------------------------------- the task
 
 
-class RollInstance(TaskInstance):
+class RollInstance(SimulatedInstance):
     """One goal of `roll-gc`; its rollouts run on the task's shared compiled scene."""
 
     def __init__(self, task: RollGoalTask, seed: int, goal: np.ndarray | None) -> None:
@@ -508,24 +485,13 @@ class RollInstance(TaskInstance):
         self.goal = None if goal is None else np.asarray(goal, dtype=float)
         self.tau = {} if goal is None else {"goal_u": float(goal[0]), "goal_v": float(goal[1])}
 
-    def rollout(self, theta: object) -> Rollout:
-        return self._execute(theta)[0]
+    @property
+    def physics_model(self) -> mujoco.MjModel:
+        return self.task.simulation().model
 
-    def record(self, theta: object, rate: float = 30.0) -> Recording:
-        rate = check_rate(rate)
-        rollout, full = self._execute(theta)
-        picks = sample_indices(full[:, 0], rate)
-        return Recording(
-            rollout=rollout,
-            model=self.task.simulation().model,
-            states=full[picks],
-            times=full[picks, 0],
-            camera=self.task.camera,
-            rate=rate,
-        )
-
-    def _execute(self, theta: object) -> tuple[Rollout, np.ndarray]:
-        """The rollout of theta and its full-physics states."""
+    def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
+        """The rollout of theta and its full-physics states (kept whether asked or not: the
+        rest frame is rendered from them)."""
         requested, clipped, was_clipped = self.task.space.check(theta)
         angle, distance, duration = (float(v) for v in clipped)
         scene = self.task.simulation()

@@ -45,7 +45,7 @@ Hidden parameters and goals: `rope-swing` draws rod and rope lengths uniformly f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cache
 
 import mujoco
 import numpy as np
@@ -54,17 +54,14 @@ from icpi.tasks import sim, ur5e
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
     PolicySpace,
-    Recording,
     Rollout,
+    SimulatedInstance,
     Task,
     TaskError,
-    TaskInstance,
     check_goal,
-    check_rate,
     check_seed,
     coordinates,
     interactions_paragraph,
-    sample_indices,
 )
 
 #: the scene (beside this module); the arm, rod and rope are models/ur5e.xml
@@ -345,40 +342,13 @@ def closest_approach(
     return float(dist[k]), t_star, points[k]
 
 
-class RopeSwingInstance(TaskInstance):
+class RopeSwingInstance(SimulatedInstance):
     """One draw of a rope-swing task: rod and rope lengths (m), a goal in the swing plane (m),
     and (compiled on first use) the simulation that executes its rollouts."""
 
-    def __init__(
-        self, task: _RopeSwingBase, seed: int, tau: dict[str, float], goal: np.ndarray
-    ) -> None:
-        self.task = task
-        self.seed = seed
-        self.tau = tau
-        self.goal = np.asarray(goal, dtype=float)
+    sim: RopeSwingSim
 
-    @cached_property
-    def sim(self) -> RopeSwingSim:
-        """The compiled scene of this instance (shared by every instance of `rope-swing-gc`)."""
-        return self.task.simulation(self.tau)
-
-    def rollout(self, theta: object) -> Rollout:
-        return self._execute(theta)[0]
-
-    def record(self, theta: object, rate: float = 30.0) -> Recording:
-        rate = check_rate(rate)
-        rollout, physics = self._execute(theta, keep_physics=True)
-        picks = sample_indices(physics[:, 0], rate)
-        return Recording(
-            rollout=rollout,
-            model=self.sim.model,
-            states=physics[picks],
-            times=physics[picks, 0],
-            camera=self.task.camera,
-            rate=rate,
-        )
-
-    def _execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
+    def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
         requested, executed, clipped = self.task.space.check(theta)
         swing = self.sim.swing(executed, keep_physics=keep_physics)
         states = swing.states

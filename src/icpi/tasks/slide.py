@@ -93,7 +93,6 @@ from __future__ import annotations
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
-from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -103,18 +102,15 @@ from icpi.tasks import panda, sim
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
     PolicySpace,
-    Recording,
     Rollout,
+    SimulatedInstance,
     SimulationError,
     Task,
     TaskError,
-    TaskInstance,
     check_goal,
-    check_rate,
     check_seed,
     coordinates,
     interactions_paragraph,
-    sample_indices,
 )
 
 #: the scene (beside this module): the puck's body frame is the table-plane origin
@@ -219,6 +215,63 @@ def path_timing(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]
     s = (integral(t) - integral(t - tb)) / tb
     sdot = (linear(t) - linear(t - tb)) / tb
     return np.clip(s, 0.0, 1.0), sdot
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """What the joint servos follow during a push along a splined tool path (paper Sec.
+    3.1.1): the reference of each step until `n_first`, and the hold after it."""
+
+    #: joint positions aimed at after steps 1 .. n_first, rad
+    q_ref: np.ndarray
+    #: per step [q_ref, qdot_ref] (rad, rad/s), the servos' control
+    control: np.ndarray
+    #: the control once the path has ended: its last posture, at rest
+    hold: np.ndarray
+    #: the push with its stop blend, s, and in steps
+    motion_time: float
+    n_push: int
+    #: the largest joint speed along the path over the Panda's limit (1 = at the limit)
+    max_speed_ratio: float
+
+
+def joint_reference(
+    spline: CubicSpline, path_error: float, angle: float, distance: float, duration: float,
+    dt: float,
+) -> JointReference:  # fmt: skip
+    """The reference of a push that follows `spline` (q(s), s in [0, 1]) with `path_timing`
+    over `duration` s, at timestep `dt` s; refuses a path further than `PATH_TOLERANCE` from
+    its line (the planner could not trace it)."""
+    if path_error > PATH_TOLERANCE:
+        raise SimulationError(
+            f"the splined tool path deviates {path_error * 1e3:.2f} mm from the line "
+            f"(tolerance {PATH_TOLERANCE * 1e3:.1f} mm) for angle {angle} rad, "
+            f"distance {distance} m"
+        )
+    dspline = spline.derivative()
+    motion_time = duration + CORNER_BLEND
+    n_push = int(np.ceil(motion_time / dt))
+    n_first = n_push + int(round(_CHUNK / dt))
+    # the control of step k acts over [k dt, (k+1) dt]: aim at the reference at (k+1) dt
+    t_ref = dt * np.arange(1, n_first + 1)
+    s_ref, sdot_ref = path_timing(t_ref, duration)
+    q_ref = spline(s_ref)
+    qdot_ref = dspline(s_ref) * sdot_ref[:, None]
+    return JointReference(
+        q_ref=q_ref,
+        control=np.hstack([q_ref, qdot_ref]),
+        hold=np.concatenate([spline(1.0), np.zeros(7)]),
+        motion_time=motion_time,
+        n_push=n_push,
+        max_speed_ratio=float(
+            np.max(np.abs(dspline(np.linspace(0, 1, 101))) / duration / panda.QDOT_MAX)
+        ),
+    )
+
+
+def tracking_error(q_actual: np.ndarray, q_ref: np.ndarray) -> float:
+    """max |q - q_ref| (rad) over the push's steps (none: 0)."""
+    return float(np.max(np.abs(q_actual - q_ref[: len(q_actual)]))) if len(q_actual) else 0.0
 
 
 @dataclass
@@ -407,30 +460,12 @@ class PuckSlide:
         `duration` (s), then hold; simulate until the puck rests. `keep_physics` keeps every
         full-physics state in the result (for rendering)."""
         spline, path_error = self.plan(p0, angle, distance)
-        if path_error > PATH_TOLERANCE:
-            raise SimulationError(
-                f"the splined tool path deviates {path_error * 1e3:.2f} mm from the line "
-                f"(tolerance {PATH_TOLERANCE * 1e3:.1f} mm) for angle {angle} rad, "
-                f"distance {distance} m"
-            )
-        dspline = spline.derivative()
         dt = self.dt
-        motion_time = duration + CORNER_BLEND
-        n_push = int(np.ceil(motion_time / dt))
-        n_first = n_push + int(round(_CHUNK / dt))
-        # the control of step k acts over [k dt, (k+1) dt]: aim at the reference at (k+1) dt
-        t_ref = dt * np.arange(1, n_first + 1)
-        s_ref, sdot_ref = path_timing(t_ref, duration)
-        q_ref = spline(s_ref)
-        qdot_ref = dspline(s_ref) * sdot_ref[:, None]
-        control = np.hstack([q_ref, qdot_ref])
-        hold = np.concatenate([spline(1.0), np.zeros(7)])
-        max_speed_ratio = float(
-            np.max(np.abs(dspline(np.linspace(0, 1, 101))) / duration / panda.QDOT_MAX)
-        )
+        ref = joint_reference(spline, path_error, angle, distance, duration, dt)
+        n_push = ref.n_push
 
         full, tool = self._simulate(
-            spline(0.0), control, hold, motion_time, puck_velocity=(0.0, 0.0)
+            spline(0.0), ref.control, ref.hold, ref.motion_time, puck_velocity=(0.0, 0.0)
         )
         px, py = self.index.qpos("puck_x", "puck_y")
         steps = full.shape[0] - 1
@@ -442,7 +477,7 @@ class PuckSlide:
         # tracking during the push: joint error against the reference, tool tip against the line
         n_track = min(n_push, steps)
         q_act = full[1 : n_track + 1][:, self.index.qpos(*self.kin.joints)]
-        tracking = float(np.max(np.abs(q_act - q_ref[:n_track]))) if n_track else 0.0
+        tracking = tracking_error(q_act, ref.q_ref)
         u = np.array([np.cos(angle), np.sin(angle)])
         # the tool at state k + 1 (after step k), at 100 Hz: its sensor, or for a last state
         # no step started from, its kinematics
@@ -467,46 +502,19 @@ class PuckSlide:
             tool_line_error=line_err,
             tool_stop_error=stop_err,
             path_error=path_error,
-            max_speed_ratio=max_speed_ratio,
+            max_speed_ratio=ref.max_speed_ratio,
             contact=bool(np.linalg.norm(puck[-1] - puck[0]) > 1e-3),
             physics=full if keep_physics else None,
         )
 
 
-class SlideInstance(TaskInstance):
+class SlideInstance(SimulatedInstance):
     """One draw of `slide` or `slide-gc`: hidden parameters, a goal, and (compiled on first use)
     the simulation that executes its rollouts."""
 
-    def __init__(
-        self, task: _SlideBase, seed: int, tau: dict[str, float], goal: np.ndarray
-    ) -> None:
-        self.task = task
-        self.seed = seed
-        self.tau = tau
-        self.goal = np.asarray(goal, dtype=float)
+    sim: PuckSlide
 
-    @cached_property
-    def sim(self) -> PuckSlide:
-        """The compiled scene of this instance (shared by every instance of `slide-gc`)."""
-        return self.task.simulation(self.tau)
-
-    def rollout(self, theta: object) -> Rollout:
-        return self._execute(theta)[0]
-
-    def record(self, theta: object, rate: float = 30.0) -> Recording:
-        rate = check_rate(rate)
-        rollout, physics = self._execute(theta, keep_physics=True)
-        picks = sample_indices(physics[:, 0], rate)
-        return Recording(
-            rollout=rollout,
-            model=self.sim.model,
-            states=physics[picks],
-            times=physics[picks, 0],
-            camera=self.task.camera,
-            rate=rate,
-        )
-
-    def _execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
+    def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
         requested, clipped, was_clipped = self.task.space.check(theta)
         angle, distance, duration = (float(v) for v in clipped)
         start = time.perf_counter()
