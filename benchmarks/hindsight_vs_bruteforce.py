@@ -4,9 +4,10 @@
 
 Builds two hindsight datasets of `slide-gc` the size of the shipped brute-force one (its
 guides x alternatives): guides uniform over the bounds, and guides kept to the task's goal
-rectangle; then runs ICPI (embedded model) and Lin. KNN-20 on the same held-out instances
-(seeds 0..N-1, K iterations) with each of the three datasets, and prints the final best cost
-of every (dataset, method) as mean (std) over the instances. Each run folder resumes.
+rectangle (`--guides` picks one); then runs ICPI (embedded model) and Lin. KNN-20 on the same
+held-out instances (seeds 0..N-1, K iterations) with the shipped one and each hindsight one,
+and prints the final best cost of every (dataset, method) as mean (std) over the instances.
+Each run folder resumes.
 """
 
 from __future__ import annotations
@@ -40,6 +41,15 @@ def main() -> None:
     parser.add_argument("--instances", type=int, default=10)
     parser.add_argument("--iterations", type=int, default=10)
     parser.add_argument("--methods", default="icpi,lin-knn-20")
+    parser.add_argument(
+        "--guides",
+        choices=("both", "region", "uniform"),
+        default="both",
+        help="which hindsight datasets: guides in the goal region, uniform guides, or both",
+    )
+    parser.add_argument(
+        "--cache", type=Path, default=None, help="response cache directory (default: none)"
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     task = icpi.tasks.make("slide-gc")
@@ -51,6 +61,8 @@ def main() -> None:
         "hindsight, uniform guides": None,
         "hindsight, guides in the goal region": (slide.GC_GOAL_LOW, slide.GC_GOAL_HIGH),
     }
+    if args.guides != "both":
+        regions = {k: v for k, v in regions.items() if (v is None) == (args.guides == "uniform")}
     for label, region in regions.items():
         path = args.out / ("slide-gc-" + ("uniform" if region is None else "region") + ".npz")
         if not path.is_file():
@@ -74,7 +86,13 @@ def main() -> None:
             / label.split()[0].replace(",", "")
             / ("region" if "region" in label else "uniform" if "uniform" in label else "shipped")
         )
-        plans = build_plans(["slide-gc"], methods, models=["embedded"], dataset_files=[path])
+        plans = build_plans(
+            ["slide-gc"],
+            methods,
+            models=["embedded"],
+            dataset_files=[path],
+            model_options={"cache": args.cache} if args.cache else None,
+        )
         started = time.perf_counter()
         run_benchmark(
             plans, instances=list(range(args.instances)), iterations=args.iterations, out=folder
