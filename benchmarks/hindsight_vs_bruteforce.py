@@ -1,4 +1,4 @@
-"""Hindsight-relabelled vs brute-force datasets on `slide-gc` (issue 7 section 2).
+"""Hindsight-relabelled vs brute-force datasets on `slide-gc` (paper Sec. 4.4).
 
     nice -n 10 .venv/bin/python benchmarks/hindsight_vs_bruteforce.py --out runs/hindsight
 
