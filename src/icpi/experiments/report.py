@@ -96,6 +96,13 @@ class Table2:
     def model(self, row: Row) -> str:
         return model_label(row[1], self.summary.models) if row[1] else "-"
 
+    @property
+    def last_row_note(self) -> str:
+        """What the last row is: Table 1's setting (``icpi``), or a note that the run has none."""
+        if self.rows[-1][0] == REFERENCE_METHOD:
+            return "Last row: the setting of Table 1."
+        return f"No {REFERENCE_METHOD!r} row in this run: Table 1's setting is not shown."
+
 
 def table2(summary: Summary) -> Table2 | None:
     """Table 2 of a run, or None when the run holds no ablation variant (only ``icpi`` on
@@ -164,7 +171,7 @@ def markdown_table2(table: Table2) -> str:
         lines.append(_md_row([table.inputs(row), table.model(row), *cells]))
     lines += [
         "",
-        f"ICPI ablations: {_caption(summary)} Last row: the setting of Table 1.",
+        f"ICPI ablations: {_caption(summary)} {table.last_row_note}",
         "",
     ]
     lines += _md_counts(summary, table.rows, [_name(summary, r) for r in table.rows])
@@ -327,7 +334,8 @@ def _tex_caption(summary: Summary, rows: Sequence[Row]) -> str:
     n = str(ns[0]) if len(ns) == 1 else f"{ns[0]}--{ns[-1]}"
     return (
         rf"Final best-policy cost $C_\tau$ after $K = {summary.iterations}$ iterations, mean "
-        rf"(std) over {n} instances ($\downarrow$); bold: lowest mean per task."
+        rf"(std) over {n} instance{'' if n == '1' else 's'} ($\downarrow$); bold: lowest mean "
+        "per task."
     )
 
 
@@ -362,7 +370,8 @@ def latex_table2(table: Table2) -> str:
         rows=table.rows,
         caption="ICPI ablations. "
         + _tex_caption(summary, table.rows)
-        + " Last row: the setting of Table 1.",
+        + " "
+        + latex_escape(table.last_row_note),
         label="tab:icpi-ablations",
     )
 
@@ -406,7 +415,7 @@ def rich_table2(table2_: Table2) -> Any:
     from rich.table import Table
 
     summary = table2_.summary
-    table = Table(title="Table 2: ICPI ablations (last row: the setting of Table 1)")
+    table = Table(title=f"Table 2: ICPI ablations. {table2_.last_row_note}")
     table.add_column("Inputs")
     table.add_column("LLM Model")
     for task in summary.tasks:
