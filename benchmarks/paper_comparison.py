@@ -80,18 +80,14 @@ def main() -> None:
         for (row, task), cell in summary.cells.items():
             if cell.mean is not None:
                 cells[(row[0], task)] = (cell.mean, cell.std, cell.n)
-        for task in summary.tasks:
-            for row in summary.rows:
-                curves = [
-                    c
-                    for e in summary.episodes
-                    if e.task == task and e.row == row
-                    for c in [e.curve(summary.iterations)]
-                    if c is not None
-                ]
-                if curves:
-                    mean = np.nanmean(np.vstack(curves), axis=0)
-                    progress[(row[0], task)] = [float(mean[k]) for k in (0, 5, 10)]
+        curves: dict[tuple[str, str], list[np.ndarray]] = {}
+        for episode in summary.episodes:
+            curve = episode.curve(summary.iterations)
+            if curve is not None:
+                curves.setdefault((episode.method, episode.task), []).append(curve)
+        for key, rows in curves.items():
+            mean = np.nanmean(np.vstack(rows), axis=0)
+            progress[key] = [float(mean[k]) for k in (0, 5, 10)]
     tasks = [t for t in ("slide", "slide-gc", "rope-swing", "rope-swing-gc") if any(
         k[1] == t for k in cells
     )]  # fmt: skip
