@@ -71,15 +71,20 @@ def test_benchmark_runs_all_methods_by_default_and_reports(tmp_path):
     assert "Table 1: final best cost" in result.output
 
 
-def test_methods_are_comma_separated_or_repeated(tmp_path):
+def test_tasks_and_methods_are_comma_separated_or_repeated(tmp_path):
     out = tmp_path / "run"
-    result = invoke("benchmark", "-t", "fake", "-t", "fake-gc", "--methods", "halfway,noisy",
+    result = invoke("benchmark", "-t", "fake,fake-gc", "--methods", "halfway,noisy",
                     "-m", "fake-llm", "--instances", "1", "--iterations", "2", "--out", str(out),
                     "--model", "fake")  # fmt: skip
     assert result.exit_code == 0, result.output
     config = json.loads((out / "config.json").read_text())
     assert config["methods"] == ["halfway", "noisy", "fake-llm"]
     assert config["tasks"] == ["fake", "fake-gc"] and config["models"] == ["fake"]
+    # repeated -t gives the same run (resumes into the folder: nothing to do)
+    again = invoke("benchmark", "-t", "fake", "-t", "fake-gc", "--methods", "halfway,noisy",
+                   "-m", "fake-llm", "--instances", "1", "--iterations", "2", "--out", str(out),
+                   "--model", "fake")  # fmt: skip
+    assert again.exit_code == 0, again.output
 
 
 def test_resume_with_only_the_folder_and_refuse_other_settings(tmp_path, monkeypatch):

@@ -113,7 +113,7 @@ def user_errors() -> Iterator[None]:
 
 
 def _split(values: list[str] | None) -> list[str] | None:
-    """`--methods a,b --methods c` -> [a, b, c]; None stays None."""
+    """`--methods a,b --methods c` -> [a, b, c] (also `--task`); None stays None."""
     if values is None:
         return None
     return [v.strip() for value in values for v in value.split(",") if v.strip()]
@@ -205,7 +205,8 @@ def methods_command(
 @app.command("benchmark")
 def benchmark_command(
     task: Annotated[
-        list[str] | None, typer.Option("--task", "-t", help="Task to run (repeat for more).")
+        list[str] | None,
+        typer.Option("--task", "-t", help="Tasks to run, comma-separated or repeated."),
     ] = None,
     instances: Annotated[
         int | None,
@@ -332,7 +333,7 @@ def benchmark_command(
         _check_count("--iterations", iterations, 1)
         _check_count("--first-instance", first_instance, 0)
         method_names = _split(methods)
-        task_names = list(task) if task else None
+        task_names = _split(task) or None
         datasets = list(dataset or [])
         models = list(model or [])
         options: dict | None = None

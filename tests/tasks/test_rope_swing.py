@@ -242,10 +242,12 @@ def test_reachable_goals_keeps_cells_that_several_swings_pass():
     # three swings along z = 0.05 from y = 0 to 0.3 (sampled coarsely), one along z = 0.35
     line = np.column_stack([np.linspace(0.0, 0.3, 4), np.full(4, 0.05)])
     other = np.column_stack([np.linspace(0.0, 0.3, 4), np.full(4, 0.35)])
-    goals = reachable_goals([line, line, line, other], cell=0.1, min_hits=3, max_fraction=1.0)
+    goals = reachable_goals(
+        [line, line, line, other], cell=0.1, min_fraction=0.75, max_fraction=1.0
+    )
     assert np.allclose(goals, [[0.05, 0.05], [0.15, 0.05], [0.25, 0.05]])
     # a cell passed by every swing is trivial and dropped
-    assert len(reachable_goals([line] * 3, cell=0.1, min_hits=3, max_fraction=0.5)) == 0
+    assert len(reachable_goals([line] * 3, cell=0.1, min_fraction=0.75, max_fraction=0.5)) == 0
 
 
 # --- sampling ------------------------------------------------------------------------------
