@@ -2,6 +2,7 @@
 
     python benchmarks/concurrency_speed.py                   # ICPI on slide, 8 server slots
     python benchmarks/concurrency_speed.py --levels 1 2 4 --instances 6 --iterations 2
+    python benchmarks/concurrency_speed.py --latency 5      # as if the server were far away
 
 Starts the embedded model as a local OpenAI-compatible server with several slots
 (`icpi.llm.local_server.LocalServer`), then runs the same kind of benchmark (one LLM method on
@@ -9,20 +10,76 @@ one task, the response cache off) with ``--concurrency`` N for each N: N episode
 each sequential inside. Every level gets its own held-out instances (the server keeps each
 slot's last prompt, so repeating the same prompts would flatter the later levels). Prints
 LLM proposals per second of wall time and the ratio to N = 1.
+
+`--latency S` puts a proxy on 127.0.0.1 in front of the server that holds every completion
+request S seconds before forwarding it: the round trip of a remote endpoint, where the time of
+a request is mostly waiting and episodes in flight overlap their waits. Without it the local
+server's CPU threads are the limit, and several slots share them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import http.client
 import tempfile
+import threading
 import time
+from collections.abc import Iterator
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
+from urllib.parse import urlparse
 
 
 def _queries(info: dict | None) -> int:
     """Model queries behind one proposal (its recorded attempts; 1 when it says nothing)."""
     attempts = (info or {}).get("attempts", 1)
     return len(attempts) if isinstance(attempts, list) else int(attempts)
+
+
+@contextlib.contextmanager
+def delaying_proxy(upstream: str, seconds: float) -> Iterator[str]:
+    """A proxy URL that forwards to `upstream` (an OpenAI-style base URL), holding each POST
+    `seconds` first; GETs (the server-kind probe) pass at once."""
+    target = urlparse(upstream)
+
+    class Handler(BaseHTTPRequestHandler):
+        def _forward(self, method: str) -> None:
+            body = self.rfile.read(int(self.headers.get("Content-Length") or 0))
+            if method == "POST":
+                time.sleep(seconds)
+            conn = http.client.HTTPConnection(target.hostname, target.port, timeout=3600)
+            headers = {k: v for k, v in self.headers.items() if k.lower() != "host"}
+            conn.request(method, self.path, body=body or None, headers=headers)
+            answer = conn.getresponse()
+            data = answer.read()
+            self.send_response(answer.status)
+            for key, value in answer.getheaders():
+                if key.lower() not in ("transfer-encoding", "connection", "content-length"):
+                    self.send_header(key, value)
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.write(data)
+            conn.close()
+
+        def do_POST(self) -> None:  # noqa: N802 - http.server's name
+            self._forward("POST")
+
+        def do_GET(self) -> None:  # noqa: N802
+            self._forward("GET")
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    server.daemon_threads = True
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}{target.path}"
+    finally:
+        server.shutdown()
+        server.server_close()
 
 
 def main() -> None:
@@ -34,6 +91,8 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=1)
     parser.add_argument("--slots", type=int, default=8, help="server slots (n_parallel)")
     parser.add_argument("--threads", type=int, default=None, help="server CPU threads")
+    parser.add_argument("--latency", type=float, default=0.0,
+                        help="seconds a proxy holds each request (a remote wait)")  # fmt: skip
     parser.add_argument("--timeout", type=float, default=900.0,
                         help="seconds a request may take (a busy machine is slow)")  # fmt: skip
     args = parser.parse_args()
@@ -48,11 +107,17 @@ def main() -> None:
     from icpi.llm.local_server import LocalServer
 
     rows = []
-    with LocalServer(n_parallel=args.slots, threads=args.threads) as server, \
-            tempfile.TemporaryDirectory() as tmp:  # fmt: skip
-        spec = f"openai:gemma@{server.url}"
-        print(f"server {server.url}: {args.slots} slots; {args.method} on {args.task}, "
-              f"{args.instances} episodes x K={args.iterations} per level")  # fmt: skip
+    with contextlib.ExitStack() as stack:
+        server = stack.enter_context(LocalServer(n_parallel=args.slots, threads=args.threads))
+        tmp = stack.enter_context(tempfile.TemporaryDirectory())
+        url = server.url
+        if args.latency > 0:
+            url = stack.enter_context(delaying_proxy(server.url, args.latency))
+        spec = f"openai:gemma@{url}"
+        held = f", each request held {args.latency:g} s by a proxy" if args.latency else ""
+        print(f"server {server.url}: {args.slots} slots, {server.threads} threads{held}; "
+              f"{args.method} on {args.task}, {args.instances} episodes x K={args.iterations} "
+              "per level")  # fmt: skip
         for i, level in enumerate(args.levels):
             request = PlanRequest(
                 tasks=(args.task,),
