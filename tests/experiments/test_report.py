@@ -117,7 +117,6 @@ def test_table2_appears_for_several_models_alone(paper):
     assert table is not None and len(table.rows) == 2
 
 
-
 def test_table2_says_when_the_run_has_no_table1_setting(paper):
     # the input ablation alone: its last row is not Table 1's setting, and the captions say so
     records = run_records({("icpi-state-goal", "embedded", "slide"): [0.1]})
@@ -129,6 +128,7 @@ def test_table2_says_when_the_run_has_no_table1_setting(paper):
     with_setting = table2(summarise(table1_records(ablation=True), iterations=2))
     assert "Last row: the setting of Table 1." in markdown_table2(with_setting)
     assert "Last row: the setting of Table 1." in latex_table2(with_setting)
+
 
 def test_latex_tables_are_booktabs_with_one_rule_between_groups(paper):
     records = table1_records(model="openai:gpt_4o@https://h/v1", ablation=True)

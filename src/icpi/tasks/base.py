@@ -138,7 +138,6 @@ class TaskInstance(ABC):
         raise TaskError(f"task {self.task.name!r} cannot record its rollouts for rendering")
 
 
-
 class SimulatedInstance(TaskInstance):
     """An instance whose rollouts run in a compiled MuJoCo scene.
 
@@ -183,6 +182,7 @@ class SimulatedInstance(TaskInstance):
             camera=self.task.camera,
             rate=rate,
         )
+
 
 class Task(ABC):
     """A family of task instances sharing a policy space, a cost and an error encoding."""
