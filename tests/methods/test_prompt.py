@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import re
+from decimal import ROUND_HALF_EVEN, Decimal
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from icpi.methods.prompt import (
@@ -158,10 +159,17 @@ def test_the_line_breaks_listed_are_those_of_str_splitlines():
     assert sorted(set(others)) == sorted({b for b in LINE_BREAKS if len(b) == 1})
 
 
+def _rounded(x: float) -> float:
+    """x rounded to 3 decimals from its exact binary value (np.round(x, 3) scales x by 1000
+    first, which can turn 0.16250000000000000555 into the tie 162.5 and round it down)."""
+    return float(Decimal(x).quantize(Decimal("0.001"), rounding=ROUND_HALF_EVEN))
+
+
 @given(st.lists(values, min_size=1, max_size=6))
+@example(xs=[0.1625])  # found by hypothesis: the float 0.1625 is a little above the tie
 def test_formatted_values_parse_back_to_their_rounding(xs):
     parsed = parse_reply(format_values(xs), len(xs))
-    np.testing.assert_allclose(parsed, np.round(xs, 3), atol=1e-9)
+    np.testing.assert_allclose(parsed, [_rounded(x) for x in xs], atol=1e-9)
 
 
 @given(st.lists(values, min_size=1, max_size=6))
