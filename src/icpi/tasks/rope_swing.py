@@ -387,15 +387,13 @@ DESCRIBE_SCENE = (
 )
 
 
-VERSION = (
-    f"rope-2 mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, "
-    f"Euler 1 ms, {DURATION:g} s"
+#: the physics both rope tasks share, as their versions name it
+_PHYSICS = (
+    f"mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, Euler 1 ms, {DURATION:g} s"
 )
+VERSION = f"rope-2 {_PHYSICS}"
 #: `rope-swing-gc`'s version: the same physics as `VERSION`, its own goal set since rope-3
-GC_VERSION = (
-    f"rope-3 mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, "
-    f"Euler 1 ms, {DURATION:g} s, goals hit by 3-20 % of a 7x11x11 sweep"
-)
+GC_VERSION = f"rope-3 {_PHYSICS}, goals hit by 3-20 % of a 7x11x11 sweep"
 
 
 class _RopeSwingBase(Task):
