@@ -10,23 +10,26 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from icpi.tasks.base import SimulationError, TaskError
+from icpi.tasks.base import TRAINING_SEED_START, SimulationError, TaskError
 from icpi.tasks.rope_swing import (
     ACCELERATION,
     GC_ROD_LENGTH,
     GC_ROPE_LENGTH,
+    HELD_OUT_GOALS,
     POLICY_SPACE,
     REACHABLE_GOALS,
     ROD_RANGE,
     ROPE_RANGE,
     START_POSE,
     SWING_GOAL,
+    TRAINING_GOALS,
     RopeSwingGoalTask,
     RopeSwingSim,
     RopeSwingTask,
     closest_approach,
     commanded_path,
     reachable_goals,
+    split_goals,
 )
 
 # a fast, large swing (top speed, large elbow and wrist offsets) and a slow, small one
@@ -268,16 +271,35 @@ def test_rope_swing_samples_hidden_lengths_in_range_by_seed():
         task.sample(-1)
 
 
-def test_rope_swing_gc_samples_goals_from_the_reachable_set():
+def test_rope_swing_gc_samples_held_out_and_training_goals_from_disjoint_cells():
     task = RopeSwingGoalTask()
-    goals = np.array([task.sample(s).goal for s in range(40)])
-    reachable = {tuple(g) for g in REACHABLE_GOALS}
-    assert all(tuple(g) in reachable for g in goals)
-    assert len({tuple(g) for g in goals}) > 20
+    held = {tuple(task.sample(s).goal) for s in range(1000)}
+    trained = {tuple(task.sample(TRAINING_SEED_START + s).goal) for s in range(1000)}
+    assert held == set(HELD_OUT_GOALS) and trained == set(TRAINING_GOALS)
+    assert not held & trained
+    assert set(HELD_OUT_GOALS) | set(TRAINING_GOALS) == {tuple(g) for g in REACHABLE_GOALS}
+    assert len({tuple(task.sample(s).goal) for s in range(40)}) > 20
     assert np.array_equal(task.sample(5).goal, RopeSwingGoalTask().sample(5).goal)
     assert task.goal_conditioned
     inst = task.sample(0)
     assert inst.tau["rod_length"] == 0.48 and inst.tau["rope_length"] == GC_ROPE_LENGTH
+
+
+def test_the_goal_split_is_a_checkerboard_and_every_held_out_cell_has_a_training_neighbour():
+    trained, held = split_goals(np.array(REACHABLE_GOALS))
+    assert (trained, held) == (TRAINING_GOALS, HELD_OUT_GOALS)
+    assert (len(trained), len(held)) == (62, 59)
+    steps = [(0.1, 0.0), (-0.1, 0.0), (0.0, 0.1), (0.0, -0.1)]
+
+    def near(cell, cells):
+        return [c for c in cells if np.hypot(c[0] - cell[0], c[1] - cell[1]) < 0.15]
+
+    for cell in held:
+        # no side-by-side held-out cells: the 4 neighbours of a held-out cell are training cells
+        # or outside the region
+        assert all((round(cell[0] + dy, 6), round(cell[1] + dz, 6)) not in held for dy, dz in steps)
+    with_neighbour = sum(bool(near(cell, trained)) for cell in held)
+    assert with_neighbour >= 0.95 * len(held), with_neighbour
 
 
 # --- solvability (brute force from icpi.data.search) ---------------------------------------

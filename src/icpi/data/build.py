@@ -27,10 +27,9 @@ import numpy as np
 from icpi.data.dataset import ExampleRows, ImprovementDataset
 from icpi.data.search import brute_force, on_bound, search_settings
 from icpi.errors import InputError
+from icpi.tasks.base import TRAINING_SEED_START as TRAINING_SEED_START  # re-exported
 from icpi.tasks.base import PolicySpace, SimulationError, Task
 
-#: benchmark (held-out) instances use seeds below this; training instances use seeds from it
-TRAINING_SEED_START = 1_000_000
 NEAR_SCALE_MIN = 0.02
 NEAR_SCALE_MAX = 0.30
 SOLVED_TOL_M = 0.01

@@ -4,8 +4,10 @@ A :class:`TaskPlan` is one task with its dataset (if any) and its methods, each 
 (method name, model spec): a method that queries a language model appears once per model
 (paper Sec. 5.2 compares models), any other method once with model None. A benchmark is a
 list of plans. :func:`build_plans` builds that list from registry names (refusing unknown or
-repeated names by name) and :func:`check_request` refuses a bad N, K or evaluation seeds
-that a dataset was built from.
+repeated names by name) and :func:`check_request` refuses a bad N, K, evaluation seeds that a
+dataset was built from, and evaluation instances that pose the same task as a training
+instance of the dataset (:func:`held_out_conflicts`: the same hidden parameters and goal,
+``TaskInstance.task_parameters``, under other seeds).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 from icpi.data.dataset import ImprovementDataset
 from icpi.errors import InputError
 from icpi.methods.base import Method
-from icpi.tasks.base import Task
+from icpi.tasks.base import SAME_TASK_TOLERANCE, Task, same_task
 
 #: (method registry name, model spec or None): one method of a plan
 MethodKey = tuple[str, "str | None"]
@@ -114,6 +116,70 @@ def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iteration
                 f"held-out instances must not be in the dataset: choose other seeds, e.g. "
                 f"starting at {free}"
             )
+        conflicts = held_out_conflicts(plan.task, plan.dataset, instances)
+        if conflicts:
+            held, trained = conflicts[0]
+            instance = plan.task.sample(held)
+            shown = ", ".join(f"{k}={v:g}" for k, v in instance.tau.items()) or (
+                f"goal {instance.goal.tolist()}"
+            )
+            more = f" (and {len(conflicts) - 1} more)" if len(conflicts) > 1 else ""
+            source = f" ({plan.dataset_file})" if plan.dataset_file else ""
+            raise RunnerError(
+                f"held-out instance {held} of task {plan.task.name!r} is the same task as "
+                f"training instance {trained} of its dataset{source}: {shown}{more}; a "
+                "held-out instance must be a task the dataset was not built from: choose other "
+                "seeds or another dataset"
+            )
+
+
+def training_tasks(task: Task, dataset: ImprovementDataset) -> list[tuple[int, dict[str, float]]]:
+    """(seed, task parameters) of every training instance `dataset` was built from.
+
+    A training instance is ``task.sample(seed)``; where the dataset records another goal for
+    the seed (a hindsight dataset takes a guide's outcome as its goal), it is the instance with
+    that goal, ``task.instance(goal, seed=seed)``.
+    """
+    found: list[tuple[int, dict[str, float]]] = []
+    seeds = dataset.instance_seed
+    for seed in sorted(dataset.training_seeds):
+        instance = task.sample(seed)
+        for goal in np.unique(dataset.goal[seeds == seed], axis=0):
+            if instance.goal is not None and _close(instance.goal, goal):
+                found.append((seed, instance.task_parameters()))
+                continue
+            make = getattr(task, "instance", None)
+            if make is None:
+                raise RunnerError(
+                    f"the dataset of task {task.name!r} records goal {goal.tolist()} for training "
+                    f"seed {seed}, but task.sample({seed}) has goal {instance.goal} and the task "
+                    "cannot build an instance with a given goal (task.instance(goal, seed=...))"
+                )
+            found.append((seed, make(goal, seed=seed).task_parameters()))
+    return found
+
+
+def held_out_conflicts(
+    task: Task, dataset: ImprovementDataset, instances: Iterable[int]
+) -> list[tuple[int, int]]:
+    """(held-out seed, training seed) for every held-out instance among `instances` that is
+    the same task (``same_task`` of their ``task_parameters``) as a training instance of
+    `dataset`, in the order of `instances`."""
+    trained = training_tasks(task, dataset)
+    conflicts = []
+    for seed in instances:
+        params = task.sample(int(seed)).task_parameters()
+        for training_seed, training in trained:
+            if same_task(params, training):
+                conflicts.append((int(seed), training_seed))
+                break
+    return conflicts
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.asarray(a, dtype=float).reshape(-1), np.asarray(b, dtype=float).reshape(-1)
+    scale = np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= SAME_TASK_TOLERANCE * scale))
 
 
 @dataclass(frozen=True)

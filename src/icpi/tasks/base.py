@@ -118,6 +118,15 @@ class Recording:
     rate: float  #: Hz
 
 
+#: seeds from here on are training instances (datasets are built from them); seeds below are
+#: held-out instances (benchmarks run on them). A task may draw the two from disjoint sets
+#: (rope-swing-gc does: its goals are a finite set of cells)
+TRAINING_SEED_START = 1_000_000
+#: two task parameters are the same when they differ by at most this, relative to the larger
+#: magnitude (absolute below 1): `same_task`
+SAME_TASK_TOLERANCE = 1e-6
+
+
 class TaskInstance(ABC):
     """One draw tau ~ P(tau): hidden parameters fixed, policy free."""
 
@@ -129,6 +138,19 @@ class TaskInstance(ABC):
     @abstractmethod
     def rollout(self, theta: object) -> Rollout:
         """Execute policy theta (clipped to bounds, refused if non-finite) and score it."""
+
+    def task_parameters(self) -> dict[str, float]:
+        """The task this instance poses, by name, in task units: its hidden parameters `tau`
+        and its goal tau_g (``goal[0]``, ``goal[1]``, ...; a goal-conditioned task's `tau`
+        also names it). Two instances whose task parameters agree (`same_task`) are the same
+        task whatever their seeds: a benchmark refuses to hold one out while its dataset was
+        built from the other. Override it when `tau` and `goal` do not hold everything that
+        makes an instance what it is."""
+        goal = [] if self.goal is None else np.asarray(self.goal, dtype=float).reshape(-1)
+        return {
+            **{name: float(value) for name, value in self.tau.items()},
+            **{f"goal[{i}]": float(g) for i, g in enumerate(goal)},
+        }
 
     def record(self, theta: object, rate: float = 30.0) -> Recording:
         """Execute theta like `rollout` and keep its physics at `rate` Hz, for rendering.
@@ -245,6 +267,14 @@ class Task(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
+
+
+def same_task(a: dict[str, float], b: dict[str, float]) -> bool:
+    """Whether two `TaskInstance.task_parameters` are the same task: the same names, and
+    every value within `SAME_TASK_TOLERANCE` (relative; absolute for magnitudes below 1)."""
+    if a.keys() != b.keys():
+        return False
+    return all(abs(a[k] - b[k]) <= SAME_TASK_TOLERANCE * max(1.0, abs(a[k]), abs(b[k])) for k in a)
 
 
 def check_seed(seed: object) -> int:

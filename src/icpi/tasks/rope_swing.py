@@ -39,7 +39,9 @@ the rope is damped 10x more than IRP's value (``ROPE_DAMPING``).
 Hidden parameters and goals: `rope-swing` draws rod and rope lengths uniformly from
 ``ROD_RANGE`` x ``ROPE_RANGE`` and has a fixed goal ``SWING_GOAL``; `rope-swing-gc` fixes IRP's
 0.48 m rod and a 1 m rope and draws the goal from ``REACHABLE_GOALS`` (see
-`sweep_reachable_goals` for how they were found and how to regenerate them).
+`sweep_reachable_goals` for how they were found and how to regenerate them): held-out
+instances from ``HELD_OUT_GOALS``, training instances from ``TRAINING_GOALS``, the two halves
+of a checkerboard over those cells (`split_goals`), so that no held-out goal is a training goal.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ import numpy as np
 from icpi.tasks import sim, ur5e
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
+    TRAINING_SEED_START,
     PolicySpace,
     Rollout,
     SimulatedInstance,
@@ -392,8 +395,12 @@ _PHYSICS = (
     f"mujoco {mujoco.__version__}, {ROPE_LINKS} ball-jointed capsules, Euler 1 ms, {DURATION:g} s"
 )
 VERSION = f"rope-2 {_PHYSICS}"
-#: `rope-swing-gc`'s version: the same physics as `VERSION`, its own goal set since rope-3
-GC_VERSION = f"rope-3 {_PHYSICS}, goals hit by 3-20 % of a 7x11x11 sweep"
+#: `rope-swing-gc`'s version: the same physics as `VERSION`, its own goal set since rope-3,
+#: held-out and training goals disjoint since rope-4
+GC_VERSION = (
+    f"rope-4 {_PHYSICS}, goals hit by 3-20 % of a 7x11x11 sweep, "
+    "held-out and training goals on the two colours of a checkerboard"
+)
 
 
 class _RopeSwingBase(Task):
@@ -525,8 +532,13 @@ class RopeSwingGoalTask(_RopeSwingBase):
 
     ## Goals
     tau = {"rod_length", "rope_length", "goal_y", "goal_z"}: the goal (Y, Z) m is drawn
-    uniformly from `REACHABLE_GOALS` (goals a theta sweep passes, as IRP chose them; see
-    `sweep_reachable_goals`) by `sample(seed)`; `instance(goal)` builds any other.
+    uniformly by `sample(seed)` from the cells of `REACHABLE_GOALS` (goals a theta sweep
+    passes, as IRP chose them; see `sweep_reachable_goals`), split into two disjoint halves
+    like the colours of a checkerboard (`split_goals`): a held-out seed (below
+    `TRAINING_SEED_START`) draws from `HELD_OUT_GOALS` (59 cells), a training seed from
+    `TRAINING_GOALS` (62 cells). Every held-out cell has training cells beside it (0.1 m
+    away) and both halves cover the whole region, so held-out goals are new tasks of the same
+    difficulty (docs/simulation.md). `instance(goal)` builds any other goal.
 
     ## Version history
     - rope-1, rope-2: as `rope-swing`'s; goals: every 10 cm cell that 3 of 486 sweep swings
@@ -535,6 +547,9 @@ class RopeSwingGoalTask(_RopeSwingBase):
       that 3-20 % of 847 swings pass, `reachable_goals`), as IRP chose its goals; dataset
       rebuilt. With the wide rope-2 set, 30 training goals could not cover the held-out ones
       (docs/paper-comparison.md).
+    - rope-4: the same physics and cells; held-out and training seeds draw from the two halves
+      of the cells (`split_goals`), so that a held-out instance is never a training instance
+      (at rope-3, 19 of held-out seeds 0-99 drew a training goal); dataset rebuilt.
     """
 
     name = "rope-swing-gc"
@@ -546,9 +561,12 @@ class RopeSwingGoalTask(_RopeSwingBase):
         self._sim: RopeSwingSim | None = None
 
     def sample(self, seed: int) -> RopeSwingInstance:
+        """The instance of `seed`: a goal drawn from `HELD_OUT_GOALS` for a held-out seed,
+        from `TRAINING_GOALS` for a training seed (>= `TRAINING_SEED_START`)."""
         seed = check_seed(seed)
+        goals = TRAINING_GOALS if seed >= TRAINING_SEED_START else HELD_OUT_GOALS
         rng = np.random.default_rng([seed, 4])
-        goal = np.array(REACHABLE_GOALS[int(rng.integers(len(REACHABLE_GOALS)))], dtype=float)
+        goal = np.array(goals[int(rng.integers(len(goals)))], dtype=float)
         return self.instance(goal, seed=seed)
 
     def instance(self, goal: np.ndarray, *, seed: int = 0) -> RopeSwingInstance:
@@ -675,3 +693,26 @@ REACHABLE_GOALS: tuple[tuple[float, float], ...] = (
     (-0.05, 0.65),
 )
 # fmt: on
+
+
+def split_goals(
+    goals: np.ndarray, cell: float = 0.1
+) -> tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float], ...]]:
+    """Split goal cells (centres on the grid of `reachable_goals`, side `cell` m) into
+    (training, held-out) like the colours of a checkerboard: a cell whose grid indices
+    (i, j) have an even sum trains, an odd one is held out. Every held-out cell has training
+    cells beside it (one cell away) and both halves reach over the whole region, so a held-out
+    goal is a new task, near the training goals and no harder to reach."""
+    goals = np.asarray(goals, dtype=float).reshape(-1, 2)
+    index = np.round(goals / cell - 0.5).astype(int)
+    even = index.sum(axis=1) % 2 == 0
+    as_tuples = [tuple(float(v) for v in g) for g in goals]
+    return (
+        tuple(g for g, e in zip(as_tuples, even, strict=True) if e),
+        tuple(g for g, e in zip(as_tuples, even, strict=True) if not e),
+    )
+
+
+#: `rope-swing-gc`'s goal cells of training instances (62) and of held-out instances (59):
+#: `split_goals(REACHABLE_GOALS)`, disjoint (since rope-4)
+TRAINING_GOALS, HELD_OUT_GOALS = split_goals(np.array(REACHABLE_GOALS))
