@@ -1,5 +1,7 @@
-"""In-Weights: the appendix prompt byte for byte, the task's description filled from the
-instance, interactions in execution order, and the reply as the next policy."""
+"""In-Weights: the appendix prompt byte for byte (read as the ICPI and ICSI boxes are: a blank
+LaTeX line is one line break, ``\\\\`` a blank line; tests/methods/test_appendix_reading.py),
+the task's description filled from the instance, interactions in execution order, and the reply
+as the next policy."""
 
 from __future__ import annotations
 
@@ -22,9 +24,8 @@ HEADER = (
     "description of previous interactions with the target system and should consider these "
     "previous interactions when deciding how to act. Each task is solved via a single action "
     "execution - it does not take multiple actions to complete the task.\n"
-    "\n"
     "Only reply with the action the robot should execute, as a space-separated list of numbers."
-    "\n\n"
+    "\n"
 )
 # the slide task's paragraphs as the appendix prints them
 SLIDE_TEXT = (
@@ -36,26 +37,21 @@ SLIDE_TEXT = (
     "over the tabletop will cause the two to collide (i.e., no vertical motion of the robot "
     "tool is required). The robot has a single action to complete the task - it cannot take "
     "multiple actions.\n"
-    "\n"
     "The robot tool starts at location (0.000, 0.000) on the tabletop. The puck starts at "
     "location (0.100, 0.000) on the tabletop. The goal is to move the puck to (0.800, 0.000).\n"
-    "\n"
     "The action space of the robot is the polar coordinates for a planar motion of the robot "
     "tool relative to its starting position and the time it takes to complete the motion. The "
     "first term is the angle of motion, where 0 degrees moves straight forward along the x "
     "dimension. The second term is the distance in that direction the robot will move. The "
     "third term is the time it will take to complete the motion.\n"
-    "\n"
     "The actions are bounded. The angle of motion must lie between -0.464 and 0.464 radians. "
     "The distance must be between 0.112 and 0.350 meters. The motion can take between 0.500 and "
     "5.000 seconds to complete. The provided actions will be clipped into this range. The "
     "action is mapped to a dense set of tool locations via linear interpolation and executed on "
     "the system.\n"
-    "\n"
     "The robot has already interacted with the system several times. You will receive a set of "
     "descriptions of these interactions. You should consider the previous interactions and how "
     "to improve upon them when selecting the next action to attempt.\n"
-    "\n"
     "The previous interactions will be provided with one interaction per line. Each line will "
     "describe the interaction as the action taken and the final position of the puck relative "
     "to the goal location, separated by a semi-colon. Each item is provided as a "

@@ -17,7 +17,7 @@ import icpi.tasks
 from icpi.tasks import TaskError, rope_swing, slide, ur5e
 
 #: the appendix's slide task text, from "A robot is positioned" through "list of values."
-APPENDIX_SLIDE = "\n\n".join(
+APPENDIX_SLIDE = "\n".join(
     [
         "A robot is positioned in front of a table. The robot has an arm which is extended over "
         "the table. The tool connected to the robot is a cylinder, starting perpendicular to the "
@@ -123,9 +123,9 @@ def test_description_shape_and_goal(name: str) -> None:
     goals = {tuple(task.sample(seed).goal) for seed in range(3)}
     for goal in goals:
         text = task.describe(np.array(goal))
-        paragraphs = text.split("\n\n")
+        # paragraphs end at one line break, as the appendix's blank LaTeX lines read
+        paragraphs = text.split("\n")
         assert len(paragraphs) == 6 and all(p and p == p.strip() for p in paragraphs)
-        assert "\n" not in "".join(paragraphs)
         assert paragraphs[-1].startswith("The previous interactions will be provided")
         assert paragraphs[-1].endswith("Each item is provided as a space-separated list of values.")
         assert f"({goal[0]:.3f}, {goal[1]:.3f})" in text

@@ -2,11 +2,13 @@
 Sequence-Improvement"), after the sequence improvement of General Pattern Machines
 (Mirchandani et al. 2023): cost-conditioned prompting on the episode's own rollouts.
 
-No dataset. The prompt has ICPI's header and format lines (`icpi.methods.prompt`); its
-examples are the rollouts of the current episode as ``cost;theta`` lines (the cost with 3
-decimals, theta as the d policy values), ordered by decreasing cost so the best comes last
-(rollouts of equal cost keep their execution order); the query line is a target cost below
-the best so far followed by ``;``. The reply is the next policy itself (not a change),
+No dataset. The prompt has ICPI's header and format lines and its layout
+(`icpi.methods.prompt`, which also says how the appendix boxes are read: a blank LaTeX line is
+one line break, ``\\\\\\\\`` a blank line); its examples are the rollouts of the current
+episode as ``cost;theta`` lines (the cost with 3 decimals, theta as the d policy values),
+one per line, ordered by decreasing cost so the best comes last (rollouts of equal cost keep
+their execution order); after a blank line, the query line is a target cost below the best so
+far followed by ``;``. The reply is the next policy itself (not a change),
 clipped to the bounds.
 
 Target cost: GPM prompts with an improved reward; the paper's appendix samples an improved

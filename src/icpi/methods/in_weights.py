@@ -1,17 +1,29 @@
 """In-Weights Reasoning (paper Sec. 5.1.1 and the appendix "In-Weights Reasoning"): the model
 is told what the task is and what happened so far, and asked for the next action outright.
 
-No dataset. The prompt, paragraphs separated by one blank line:
+No dataset. The appendix box is read as the ICPI and ICSI boxes are (`icpi.methods.prompt`):
+each line of the box is a line of the prompt, a blank line of the LaTeX source is one line
+break and ``\\\\\\\\`` is a blank line. So the prompt is, with ``\\n`` line breaks::
+
+    <PLANNER>
+    <ONLY_REPLY>
+    <task.describe(goal): six paragraphs, one per line>
+    (blank)
+    <theta;e of the first rollout>
+    ...
+    <theta;e of the last rollout>
+    <the model's reply: the next line>
 
 * the planner header (`PLANNER`) and the reply instruction (`ONLY_REPLY`), as printed in the
   appendix;
 * the task's own description for the instance's goal, ``task.describe(goal)``: scene, start
   positions, goal, what each policy parameter does, bounds with units, that actions are
-  clipped, and what each interaction line holds (written by each task from its constants);
-* the previous interactions, one ``theta;e`` line per rollout in execution order (executed
-  theta and error e = s_t - tau_g, 3 decimals each; like the appendix, a negative value that
-  rounds to zero prints as ``-0.000``), then a line break, so that the model's reply is the
-  next line.
+  clipped, and what each interaction line holds (written by each task from its constants,
+  paragraphs separated by one line break);
+* a blank line (the box's one ``\\\\\\\\`` inside the prompt), then the previous interactions,
+  one ``theta;e`` line per rollout in execution order (executed theta and error e = s_t - tau_g,
+  3 decimals each; like the appendix, a negative value that rounds to zero prints as
+  ``-0.000``), then a line break, so that the model's reply is the next line.
 
 The reply is the next policy itself, clipped to the bounds. A model that answers in the
 interaction format (``theta;e``) ends its action at the ``;``: the request stops there as at
@@ -76,7 +88,7 @@ def build_in_weights_prompt(task: Task, history: Sequence[Rollout]) -> str:
         best_so_far(history)  # refuses, naming the problem
     description = task.describe(np.asarray(history[0].goal, dtype=float))
     lines = "\n".join(interaction_line(r) for r in history)
-    return "\n\n".join([PLANNER, ONLY_REPLY, description, lines]) + "\n"
+    return "\n".join([PLANNER, ONLY_REPLY, description]) + "\n\n" + lines + "\n"
 
 
 def has_description(task: Task) -> bool:

@@ -1,6 +1,16 @@
 """The ICPI prompt (paper appendix, "In-Context Policy Improvement"), its number formats and
 reply parsing; ICSI reuses the same layout with cost;theta lines.
 
+How the appendix boxes are read (the same for the ICPI, ICSI and In-Weights boxes): a line
+of the box is a line of the prompt; a blank line of the LaTeX source (a paragraph break
+inside the ``\\parbox``) is one line break; ``\\\\\\\\`` (two forced line breaks: the first
+ends the line, the second leaves an empty one) is a blank line; the ``\\\\\\\\`` before
+"Response:" separates the prompt from the reply and is not part of the prompt.
+
+Read so, the ICPI and ICSI boxes are: the header, the format line and the instruction
+separated by blank lines, one example per line (the box's blank LaTeX lines between them),
+a blank line, the query.
+
 Layout, with ``\\n`` line breaks and no trailing newline (the model continues after the ``;``)::
 
     <header sentence 1>

@@ -257,9 +257,10 @@ class Task(ABC):
         """The In-Weights task text (paper appendix, "In-Weights Reasoning") for goal `goal`.
 
         Everything from the scene paragraph through the paragraph explaining what each
-        interaction line holds, paragraphs separated by one blank line, written from the task
-        module's own constants so that no number can drift from the simulation. A task without
-        a description refuses, naming itself.
+        interaction line holds, paragraphs separated by one line break (how the appendix box
+        reads, `icpi.methods.in_weights`), written from the task module's own constants so that
+        no number can drift from the simulation. A task without a description refuses, naming
+        itself.
         """
         raise TaskError(
             f"task {self.name!r} has no In-Weights description (Task.describe is not implemented)"

@@ -578,7 +578,7 @@ DESCRIBE_OUTCOME = "the final position of the ball relative to the goal location
 def describe(start_pixel: np.ndarray, goal: np.ndarray, width: int, height: int) -> str:
     """The In-Weights text of the roll tasks for a ball starting at `start_pixel`."""
     lo, hi = SPACE.low, SPACE.high
-    return "\n\n".join(
+    return "\n".join(
         [
             DESCRIBE_SCENE,
             f"The image is {width} by {height} pixels. The ball starts at pixel "

@@ -423,7 +423,7 @@ class _RopeSwingBase(Task):
         lo, hi = self.space.low, self.space.high
         elbow, wrist = (START_POSE[j] for j in MOVED_JOINTS)
         goal = check_goal(goal)
-        return "\n\n".join(
+        return "\n".join(
             [
                 DESCRIBE_SCENE,
                 "Positions are given in meters in the plane of the swing as (horizontal, "

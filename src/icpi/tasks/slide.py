@@ -661,7 +661,7 @@ class SlideTask(_SlideBase):
     def describe(self, goal: np.ndarray) -> str:
         """The paper appendix's In-Weights text of `slide`, byte for byte (for its goal)."""
         goal = check_goal(goal)
-        return "\n\n".join(
+        return "\n".join(
             [
                 DESCRIBE_SCENE,
                 f"The robot tool starts at location {coordinates(TOOL_START)} on the tabletop. "
@@ -743,7 +743,7 @@ class SlideGoalTask(_SlideBase):
         """In-Weights text of `slide-gc` for goal `goal` (table-plane m), as specific as the
         paper's `slide` text: the tool's start follows the approach angle."""
         goal = check_goal(goal)
-        return "\n\n".join(
+        return "\n".join(
             [
                 DESCRIBE_SCENE,
                 f"The puck starts at location {coordinates(PUCK_START)} on the tabletop. The "
