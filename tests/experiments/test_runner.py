@@ -252,6 +252,60 @@ def test_config_records_what_was_run(tmp_path):
     assert config["datasets"]["fake"]["training_instances"] == 2
 
 
+# ----------------------------------------------------------------------- start policy
+
+
+def start_plans(theta_0=None):
+    methods = {"halfway": HalfwayMethod(), "noisy": NoisyMethod()}
+    return [TaskPlan(task=FakeTask(), methods=methods, theta_0=theta_0)]
+
+
+def test_a_start_policy_given_starts_every_episode_and_is_recorded(tmp_path):
+    path = run_benchmark(start_plans([0.2, 0.4]), instances=[0, 1], iterations=2, out=tmp_path)
+    starts = [r for r in read_results(path) if r["iteration"] == 0]
+    assert len(starts) == 4 and all(r["theta"] == [0.2, 0.4] for r in starts)
+    assert all(r["requested_theta"] == [0.2, 0.4] for r in starts)
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["theta_0"] == {"fake": [0.2, 0.4]}
+    # resumed with the same start: nothing to do; with another, or the task's own: refused
+    run_benchmark(start_plans([0.2, 0.4]), instances=[0, 1], iterations=2, out=tmp_path)
+    for other in ([0.3, 0.4], None):
+        with pytest.raises(RunnerError, match="theta_0"):
+            run_benchmark(start_plans(other), instances=[0, 1], iterations=2, out=tmp_path)
+
+
+def test_without_a_start_policy_the_tasks_own_is_used_and_none_is_recorded(tmp_path):
+    path = run_benchmark(start_plans(), instances=[0], iterations=1, out=tmp_path)
+    assert read_results(path)[0]["theta"] == FakeTask.theta_0.tolist()
+    assert json.loads((tmp_path / "config.json").read_text())["theta_0"] == {}
+
+
+@pytest.mark.parametrize(
+    ("theta", "match"),
+    [([0.2], "2 finite numbers"), ([0.2, np.nan], "finite"), ([1.5, 0.0], "outside its bounds"),
+     ("x", "finite numbers")],
+)  # fmt: skip
+def test_a_bad_start_policy_is_refused_by_value(theta, match):
+    with pytest.raises(RunnerError, match=match):
+        start_plans(theta)
+
+
+def test_build_plans_sets_the_start_of_the_tasks_it_names():
+    from icpi.experiments import build_plans
+
+    (plan,) = build_plans(["slide"], ["random-shooting"], theta_0={"slide": [0.0, 0.35, 0.78]})
+    assert plan.theta_0.tolist() == [0.0, 0.35, 0.78] and plan.task.theta_0.tolist() == [
+        0.0,
+        0.35,
+        0.78,
+    ]
+    own = build_plans(["slide"], ["random-shooting"])[0].task.theta_0
+    (same,) = build_plans(["slide"], ["random-shooting"], theta_0={"slide": own.tolist()})
+    assert same.theta_0 is None  # the task's own start: nothing to record
+    with pytest.raises(RunnerError, match="'slide-gc', which is not run"):
+        build_plans(["slide"], ["random-shooting"], theta_0={"slide-gc": [0.0, 0.3, 1.0]})
+
+
 # ----------------------------------------------------------------------- several models
 
 

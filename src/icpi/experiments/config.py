@@ -1,7 +1,8 @@
 """The config of a run: what was asked for, and whether a folder may be resumed with it.
 
 :func:`make_config` writes down everything that determines a run's records (tasks and their
-versions, methods, models, method options, seeds, K, the sha256 of every dataset file);
+versions, methods, models, method options, start policies given, seeds, K, the sha256 of every
+dataset file);
 :func:`prepare_folder` creates a run folder with it, or checks that an existing folder was
 started with the same config and names the keys that differ otherwise. The file itself is
 read and written by :mod:`icpi.experiments.store`.
@@ -72,6 +73,11 @@ def make_config(
         "models": models,
         "options": options,
         "constrain": _constrain(plans),
+        "theta_0": {
+            plan.task.name: [float(v) for v in plan.theta_0]
+            for plan in plans
+            if plan.theta_0 is not None
+        },
         "instances": [int(s) for s in instances],
         "iterations": int(iterations),
         "icpi_version": icpi_version(),

@@ -54,8 +54,15 @@ class TaskPlan:
     language_models: dict[str, Any] = field(default_factory=dict)
     #: keyword options of ``icpi.llm.make_model`` every model was built with (constrain, ...)
     model_options: dict[str, Any] = field(default_factory=dict)
+    #: the start policy of every episode when the run gives one (``--theta0``; None: the task's
+    #: own ``theta_0``, the centre of its bounds for the shipped tasks). The plan's task then
+    #: starts from it (its ``theta_0`` is set), and config.json records it
+    theta_0: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.theta_0 is not None:
+            self.theta_0 = check_start(self.task, self.theta_0)
+            self.task.theta_0 = self.theta_0
         models = list(dict.fromkeys(self.models))
         normalised: dict[MethodKey, Method] = {}
         for key, method in self.methods.items():
@@ -83,6 +90,27 @@ class TaskPlan:
     def method_names(self) -> list[str]:
         """The plan's method names, each once, in order."""
         return list(dict.fromkeys(name for name, _ in self.methods))
+
+
+def check_start(task: Task, theta: object) -> np.ndarray:
+    """A start policy for `task`: its number of finite values, inside the bounds (a start is
+    executed as given, so one outside the bounds is refused, not clipped)."""
+    space = task.space
+    try:
+        values = np.asarray(theta, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        values = np.array([np.nan])
+    if values.size != space.dim or not np.all(np.isfinite(values)):
+        raise RunnerError(
+            f"the start policy of task {task.name!r} must be {space.dim} finite numbers "
+            f"{space.names}, got {theta!r}"
+        )
+    if np.any(values < space.low) or np.any(values > space.high):
+        raise RunnerError(
+            f"the start policy {values.tolist()} of task {task.name!r} lies outside its bounds "
+            f"({space.describe()}); give one inside them"
+        )
+    return values
 
 
 def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iterations: int) -> None:
@@ -197,6 +225,8 @@ class PlanRequest:
     dataset_files: tuple[str, ...] = ()
     options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     model_options: Mapping[str, Any] = field(default_factory=dict)
+    #: task -> start policy (`build_plans`' `theta_0`)
+    theta_0: Mapping[str, Sequence[float]] = field(default_factory=dict)
     _built: list[TaskPlan] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __call__(self) -> list[TaskPlan]:
@@ -208,6 +238,7 @@ class PlanRequest:
                 dataset_files=self.dataset_files,
                 options=self.options,
                 model_options=self.model_options,
+                theta_0=self.theta_0,
             )
             object.__setattr__(self, "_built", built)
         return list(self._built)
@@ -224,6 +255,7 @@ def build_plans(
     dataset_files: Iterable[str | Path] = (),
     options: Mapping[str, Mapping[str, Any]] | None = None,
     model_options: Mapping[str, Any] | None = None,
+    theta_0: Mapping[str, Sequence[float]] | None = None,
 ) -> list[TaskPlan]:
     """Build tasks, datasets and methods through the registries.
 
@@ -235,7 +267,8 @@ def build_plans(
     (method name -> {option: value}, e.g. from ``icpi.methods.parse_options``) go to the
     registry's ``make``; the plans record every option of each method, defaults included.
     `model_options` are ``icpi.llm.make_model``'s keywords for every model (``constrain``,
-    ``cache``, ``timeout``, ``retries``).
+    ``cache``, ``timeout``, ``retries``). `theta_0` (task -> start policy) replaces the start
+    of the tasks it names (`TaskPlan.theta_0`; a start equal to the task's own is no change).
     """
     import icpi.methods as method_registry
     import icpi.tasks as task_registry
@@ -288,6 +321,14 @@ def build_plans(
             raise RunnerError(f"two datasets given for task {found.task!r}")
         explicit[found.task] = path
 
+    starts = dict(theta_0 or {})
+    for name in starts:
+        if name not in task_names:
+            raise RunnerError(
+                f"a start policy is given for task {name!r}, which is not run "
+                f"({', '.join(task_names)})"
+            )
+
     model_options = dict(model_options or {})
     lazy = {spec: LazyModel(spec, options=model_options) for spec in specs}
     plans = []
@@ -297,6 +338,11 @@ def build_plans(
         if path is None and data.shipped_path(name).is_file():
             path = data.shipped_path(name)
         dataset = data.load_for(name, str(task.version), path) if path is not None else None
+        start = None
+        if name in starts:
+            start = check_start(task, starts[name])
+            if np.array_equal(start, np.asarray(task.theta_0, dtype=float)):
+                start = None  # the task's own start: nothing to record
         built = _build_methods(method_registry, task, dataset, method_names, lazy, options)
         plans.append(
             TaskPlan(
@@ -308,6 +354,7 @@ def build_plans(
                 options={m: dict(v) for m, v in options.items() if v},
                 language_models={spec: lazy[spec] for spec in specs},
                 model_options=model_options,
+                theta_0=start,
             )
         )
     return plans

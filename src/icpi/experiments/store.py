@@ -134,6 +134,7 @@ SEEDS = Kind("[int >= 0]", _list_of(lambda x: _is_int(x) and x >= 0))
 STR_MAP = Kind("{str: str}", _dict_of(lambda x: isinstance(x, str)))
 PATH_MAP = Kind("{str: str | null}", _dict_of(lambda x: x is None or isinstance(x, str)))
 OBJECT_MAP = Kind("{str: object | null}", _dict_of(lambda x: x is None or isinstance(x, dict)))
+VECTOR_MAP = Kind("{str: [float]}", _dict_of(_list_of(_is_float)))
 OPTIONS = Kind("{str: {str: value}}", _dict_of(lambda x: isinstance(x, dict)))
 CONSTRAIN = Kind('"auto" | "on" | "off"', lambda v: v in ("auto", "on", "off"))
 
@@ -247,6 +248,15 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         CONSTRAIN,
         "grammar-constrained LLM replies (``--constrain``: auto, on, off); a folder written "
         'before the key existed reads as "off"',
+        since=2,
+        required=False,
+    ),
+    Field(
+        "theta_0",
+        VECTOR_MAP,
+        "task -> the start policy of its episodes when the run gave one (``--theta0``); a task "
+        "not listed starts from its own ``theta_0`` (the centre of its bounds); a folder "
+        "written before the key existed reads as {} (every task from its own)",
         since=2,
         required=False,
     ),
@@ -389,6 +399,8 @@ def check_config(where: str, config: Any) -> dict:
     check_fields(where, config, CONFIG_SCHEMA)
     if "constrain" not in config:  # written before constrained decoding: no grammars were sent
         config = {**config, "constrain": "off"}
+    if "theta_0" not in config:  # written before start policies could be given: the tasks' own
+        config = {**config, "theta_0": {}}
     return config
 
 
