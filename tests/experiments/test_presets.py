@@ -59,3 +59,23 @@ def test_ablations_follow_table_2():
 def test_unknown_preset_lists_the_known_ones():
     with pytest.raises(presets.PresetError, match="quickstart, paper, ablations"):
         presets.get("bogus")
+
+
+@pytest.mark.parametrize("name", ["paper", "ablations"])
+def test_the_paper_presets_execute_repeats_and_an_option_given_overrides_them(name):
+    preset = presets.get(name)
+    methods = preset.resolve_methods()
+    merged = preset.options_for(methods, {})
+    for method in methods:
+        declares = any(o.name == "resample_repeats" for o in icpi.methods.spec(method).options)
+        assert merged[method] == ({"resample_repeats": False} if declares else {}), method
+    given = {"icpi": {"resample_repeats": True, "samples": 3}}
+    merged = preset.options_for(methods, given)
+    assert merged["icpi"] == {"resample_repeats": True, "samples": 3}
+
+
+def test_quickstart_keeps_the_methods_defaults():
+    quick = presets.get("quickstart")
+    assert quick.options_for(quick.resolve_methods(), {}) == {
+        m: {} for m in quick.resolve_methods()
+    }

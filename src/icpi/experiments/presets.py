@@ -13,14 +13,17 @@ number of rollouts and LLM queries and an estimate of the wall time
     ``rope-swing``, ``rope-swing-gc`` (and ``roll-gc``, the simulated twin of the paper's real
     ``roll-gc-real``, once it is registered), N = 100 held-out instances, K = 20, the methods
     tagged "paper" (the seven of Table 1), on the embedded model unless ``--model`` names
-    others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``).
+    others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``). The LLM methods
+    run the paper's loop: one query per proposal, and a reply that repeats an executed policy
+    is executed again (``resample_repeats=false``: the appendix's In-Weights history holds
+    the same policy twice, and its reply repeats it once more).
 ``ablations``
     Table 2's protocol (Sec. 5.2): the same tasks, N = 100, K = 20, the methods tagged
     "ablation" (ICPI and its input variant ``icpi-state-goal``), on every model given with
     ``--model`` (repeatable); the first model is the setting of Table 1 (Table 2's last row).
     Without ``--model`` it runs the embedded model only, so Table 2 then compares the inputs
     alone. The paper's models: ``--model openai:gpt-4o --model openai:gpt-3.5-turbo --model
-    openai:gpt-4o-mini``.
+    openai:gpt-4o-mini``. Repeats are executed, as in ``paper``.
 ``quickstart``
     A first look in under 10 minutes on 2 cores from a fresh clone: both slide tasks, N = 3,
     K = 10, the methods tagged "quickstart" -- the four model-free and dataset baselines and
@@ -28,13 +31,18 @@ number of rollouts and LLM queries and an estimate of the wall time
     baselines (ICSI, In-Weights) are left out: each would add another 60 embedded-model
     proposals (about 4 minutes each on 2 cores), which breaks the budget; Bayes Opt stays
     although its proposals are the slowest of the baselines (about 0.3 s of CPU each, 60 of
-    them). See docs/benchmarks.md for what each preset costs.
+    them). It keeps the methods' own defaults (``resample_repeats=true``; docs/methods.md says
+    why). See docs/benchmarks.md for what each preset costs.
+
+A preset's method options (``Preset.method_options``) go to every method of the run that
+declares them; an ``--option`` given for a method overrides them (`Preset.options_for`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 from icpi.errors import InputError
 
@@ -64,6 +72,9 @@ class Preset:
     models: tuple[str, ...] = ("embedded",)
     #: tasks that join when they are registered
     optional_tasks: tuple[str, ...] = ()
+    #: option -> value for every method of the run that declares the option (``--option``
+    #: overrides it per method)
+    method_options: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def model(self) -> str:
@@ -80,6 +91,22 @@ class Preset:
                 f"registered; registered tasks: {', '.join(known)}"
             )
         return [*self.tasks, *(t for t in self.optional_tasks if t in known)]
+
+    def options_for(
+        self, methods: Sequence[str], given: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, dict[str, Any]]:
+        """The method options of a run of this preset: `given` (method -> {option: value},
+        from ``--option``) over the preset's `method_options`, each of which goes to every
+        method among `methods` that declares it."""
+        import icpi.methods
+
+        merged = {m: dict(given.get(m, {})) for m in methods}
+        for method in methods:
+            declared = {o.name for o in icpi.methods.spec(method).options}
+            for name, value in self.method_options.items():
+                if name in declared:
+                    merged[method].setdefault(name, value)
+        return merged
 
     def resolve_methods(self) -> list[str]:
         """The registered methods tagged `method_tag`, in table order."""
@@ -113,6 +140,7 @@ PRESETS: dict[str, Preset] = {
         instances=100,
         iterations=20,
         method_tag="paper",
+        method_options={"resample_repeats": False},
     ),
     "ablations": Preset(
         name="ablations",
@@ -123,6 +151,7 @@ PRESETS: dict[str, Preset] = {
         instances=100,
         iterations=20,
         method_tag="ablation",
+        method_options={"resample_repeats": False},
     ),
 }
 
