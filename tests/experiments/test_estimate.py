@@ -104,3 +104,10 @@ def test_free_text_replies_cost_about_two_queries_per_proposal():
     unconstrained = estimate.estimate(free, instances=[0], iterations=4, models=["embedded"])
     assert by_key(constrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 1.3)
     assert by_key(unconstrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 2.0)
+
+
+def test_constrained_replies_without_resampling_cost_one_query_per_proposal():
+    options = {"fake-llm": {"resample_repeats": False}}
+    paper_loop = [TaskPlan(task=p.task, methods=p.methods, options=options) for p in plans()]
+    lines = by_key(estimate.estimate(paper_loop, instances=[0], iterations=4, models=["embedded"]))
+    assert lines[("fake-llm", "embedded")].queries == pytest.approx(4 * 1.0)

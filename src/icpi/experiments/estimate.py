@@ -22,7 +22,8 @@ hand, named in the printout:
   ``benchmarks/proposal_times.py`` (`MEASURED_PROPOSE_S`);
 * ``embedded model`` -- LLM proposals on the embedded model: queries per proposal (1 + the
   retries after unusable replies, measured from the records of runs' ``proposal.attempts``:
-  about 1.3 with grammar-constrained replies, the default, 2 with ``--constrain off``)
+  about 1.3 with grammar-constrained replies, the default, 1 when repeats are not resampled
+  (``resample_repeats=false``, the paper presets), 2 with ``--constrain off``)
   x `EMBEDDED_QUERY_S`, the measured seconds of one embedded-model answer to a ~1,080-token
   prompt on 2 idle cores (docs/language-models.md);
 * ``guess`` -- an LLM method on an endpoint model (``openai:...``): `ENDPOINT_QUERY_S` seconds
@@ -70,6 +71,9 @@ DEFAULT_QUERIES_PER_PROPOSAL = 2.0
 #: auto``): every reply parses; ICPI made 13 queries for 10 proposals on slide (K=10), the
 #: retries all resampling replies that repeated an executed policy
 CONSTRAINED_QUERIES_PER_PROPOSAL = 1.3
+#: the same without resampling repeats (``resample_repeats=false``, the paper presets): every
+#: constrained reply parses and is used, so each proposal asks once
+CONSTRAINED_QUERIES_NO_RESAMPLE = 1.0
 
 #: seconds per query assumed for an endpoint model (a guess, see above)
 ENDPOINT_QUERY_S = 1.5
@@ -215,15 +219,15 @@ def estimate(
             per_query = 0.0
             if llm:
                 constrained = model == "embedded" and constrain != "off"
-                per_query = recorded_queries.get(
-                    name,
-                    QUERIES_PER_PROPOSAL.get(
-                        name,
-                        CONSTRAINED_QUERIES_PER_PROPOSAL
-                        if constrained
-                        else DEFAULT_QUERIES_PER_PROPOSAL,
-                    ),
-                )
+                resample = getattr(plan, "options", {}).get(name, {}).get("resample_repeats", True)
+                if constrained:
+                    assumed = (
+                        CONSTRAINED_QUERIES_PER_PROPOSAL if resample
+                        else CONSTRAINED_QUERIES_NO_RESAMPLE
+                    )  # fmt: skip
+                else:
+                    assumed = DEFAULT_QUERIES_PER_PROPOSAL
+                per_query = recorded_queries.get(name, QUERIES_PER_PROPOSAL.get(name, assumed))
             if key in recorded_propose:
                 per_proposal, source = recorded_propose[key], "recorded"
             elif llm and model == "embedded":
