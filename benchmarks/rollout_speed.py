@@ -1,4 +1,4 @@
-"""Time per rollout of every task on one core, against raw `mj_step` time of the same steps.
+"""Time per rollout of every simulated task on one core, against raw `mj_step` of the same steps.
 
     .venv/bin/python benchmarks/rollout_speed.py [--rollouts 20] [--tasks slide,slide-gc]
 
@@ -26,11 +26,17 @@ from __future__ import annotations
 import argparse
 import time
 
-import mujoco
 import numpy as np
 
 import icpi.tasks
 from icpi.tasks import sim
+from icpi.tasks.base import SimulatedInstance
+
+# MuJoCo picks its OpenGL backend when it is first imported: icpi.tasks must choose a headless
+# one (MUJOCO_GL) first, so that this script runs on a machine without a display (importing
+# icpi.tasks did; the call says so and keeps the choice)
+icpi.tasks.render.configure_gl()
+import mujoco  # noqa: E402
 
 
 class _Recorder:
@@ -70,11 +76,13 @@ def _replay(calls: list[tuple], final: np.ndarray) -> float:
     return elapsed
 
 
-def _held(model: mujoco.MjModel, data: mujoco.MjData, steps: int) -> float:
-    """CPU seconds of `steps` calls of mj_step from a copy of `data`'s state, controls held."""
+def _held(model: mujoco.MjModel, final: np.ndarray, control: np.ndarray, steps: int) -> float:
+    """CPU seconds of `steps` calls of mj_step with the model held still at the positions of
+    the full-physics state `final`, the controls at `control`."""
     scratch = mujoco.MjData(model)
-    scratch.qpos[:] = data.qpos
-    scratch.ctrl[:] = data.ctrl
+    mujoco.mj_setState(model, scratch, final, sim.STATE_SPEC)
+    scratch.qvel[:] = 0.0
+    scratch.ctrl[:] = control
     mujoco.mj_forward(model, scratch)
     start = time.process_time()
     for _ in range(steps):
@@ -82,12 +90,22 @@ def _held(model: mujoco.MjModel, data: mujoco.MjData, steps: int) -> float:
     return time.process_time() - start
 
 
+def simulated_tasks() -> list[str]:
+    """The registered tasks whose instances run in MuJoCo (a real system has no steps)."""
+    return [
+        n for n in icpi.tasks.names() if isinstance(icpi.tasks.make(n).sample(0), SimulatedInstance)
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rollouts", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=3, help="timings of each ceiling")
-    parser.add_argument("--tasks", default=",".join(icpi.tasks.names()))
+    parser.add_argument(
+        "--tasks", default=None, help="comma-separated (default: every simulated task)"
+    )
     args = parser.parse_args()
+    names = args.tasks.split(",") if args.tasks else simulated_tasks()
     print(
         f"{'task':<14} {'rollout ms':>10} {'steps':>6} {'mj_step ms':>10} {'ratio':>6}"
         f" {'held ms':>8} {'ratio':>6}"
@@ -95,12 +113,12 @@ def main() -> None:
     recorder = _Recorder()
     sim.native_rollout = recorder
     try:
-        for name in args.tasks.split(","):
+        for name in names:
             task = icpi.tasks.make(name)
             instance = task.sample(0)
+            if not isinstance(instance, SimulatedInstance):
+                raise SystemExit(f"task {name!r} is not simulated: it has no mj_step to time")
             instance.rollout(task.theta_0)  # compile and warm up
-            # every simulated task's instance exposes its compiled simulation as `sim`
-            model, data = instance.sim.model, instance.sim.data
             rng = np.random.default_rng(0)
             times, steps, replays, helds = [], [], [], []
             for _ in range(args.rollouts):
@@ -112,7 +130,10 @@ def main() -> None:
                 calls, final = recorder.calls, recorder.final
                 steps.append(sum(len(c[3]) for c in calls))
                 replays.append(min(_replay(calls, final) for _ in range(args.repeats)))
-                helds.append(min(_held(model, data, steps[-1]) for _ in range(args.repeats)))
+                model, last_control = calls[-1][0], calls[-1][3][-1]
+                helds.append(
+                    min(_held(model, final, last_control, steps[-1]) for _ in range(args.repeats))
+                )
             total = np.sum(times)
             print(
                 f"{name:<14} {1e3 * np.median(times):>10.1f} {int(np.median(steps)):>6d} "

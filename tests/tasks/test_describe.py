@@ -162,3 +162,16 @@ def test_slide_errors_stay_inside_the_error_bound(name: str) -> None:
         instance = task.instance(slide.GC_GOAL_LOW)
     fastest = [0.0, task.theta_max[1], task.theta_min[2]]
     assert np.max(np.abs(instance.rollout(fastest).error)) < task.error_bound
+
+
+def test_the_error_bound_a_task_docstring_states_is_the_one_it_declares() -> None:
+    stated = {}
+    for name in icpi.tasks.names():
+        task = icpi.tasks.make(name)
+        for cls in type(task).__mro__:
+            found = re.search(r"`error_bound` = ([0-9.]+)", cls.__doc__ or "")
+            if found:
+                stated[name] = float(found.group(1))
+                assert stated[name] == task.error_bound, (name, stated[name], task.error_bound)
+                break
+    assert {"slide", "rope-swing", "roll-gc"} <= set(stated)

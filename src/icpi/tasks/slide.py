@@ -626,7 +626,7 @@ class SlideTask(_SlideBase):
 
     ## State, error and cost
     s_t = the puck centre (x, y) in m, sampled at 100 Hz; error e = s_T - tau_g (Sec. 4.2) at
-    the puck's rest, cost = ||e|| in m (Eq. 2); `error_bound` = 3 m per axis.
+    the puck's rest, cost = ||e|| in m (Eq. 2); `error_bound` = 5 m per axis.
 
     ## Start
     Tool contact centre at `TOOL_START` = (0, 0), puck at `PUCK_START` = (0.1, 0), both at
