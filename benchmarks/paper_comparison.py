@@ -69,12 +69,16 @@ PAPER_TABLE_1: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
+#: the iterations of the second table
+PROGRESS = (0, 5, 10)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run folders")
     args = parser.parse_args()
     cells: dict[tuple[str, str], tuple[float, float, int]] = {}
-    progress: dict[tuple[str, str], list[float]] = {}
+    progress: dict[tuple[str, str], list[float | None]] = {}
     for folder in args.runs:
         summary = summarise_run(load_run(folder))
         for (row, task), cell in summary.cells.items():
@@ -87,7 +91,8 @@ def main() -> None:
                 curves.setdefault((episode.method, episode.task), []).append(curve)
         for key, rows in curves.items():
             mean = np.nanmean(np.vstack(rows), axis=0)
-            progress[key] = [float(mean[k]) for k in (0, 5, 10)]
+            # a run with K < 10 has no iteration 10 (or 5): "-" there
+            progress[key] = [float(mean[k]) if k < len(mean) else None for k in PROGRESS]
     tasks = [t for t in ("slide", "slide-gc", "rope-swing", "rope-swing-gc") if any(
         k[1] == t for k in cells
     )]  # fmt: skip
@@ -116,7 +121,11 @@ def main() -> None:
         row = []
         for task in tasks:
             values = progress.get((method, task))
-            row.append("-" if values is None else " / ".join(f"{v:.3f}" for v in values))
+            row.append(
+                "-"
+                if values is None
+                else " / ".join("-" if v is None else f"{v:.3f}" for v in values)
+            )
         print(f"| {method_label(method)} | " + " | ".join(row) + " |")
 
 

@@ -1,0 +1,478 @@
+"""Run every command that README.md and docs/*.md list, as written, on this (headless) machine.
+
+    .venv/bin/python scripts/check_doc_commands.py            # run them all (CI: .ci/run)
+    .venv/bin/python scripts/check_doc_commands.py --list     # each command and how it is run
+    .venv/bin/python scripts/check_doc_commands.py --only docs/real-systems.md
+
+What is run. Every fenced code block marked ``bash``, ``sh``, ``shell`` or ``python`` in
+`DOCS`. A shell block is split into commands: one per line, a line ending in ``\\`` continued
+on the next, a ``for``/``while``/``until``/``if``/``case`` line continued through its
+``done``/``fi``/``esac``; ``# comments`` and blank lines are dropped. A python block is one
+program. The commands of one file run in order in one temporary folder (a later command may
+use what an earlier one wrote, as a reader following the page would), each in a fresh
+``bash`` with the checkout's ``.venv/bin`` first on the PATH.
+
+The environment is a headless machine's, as CI's: ``MUJOCO_GL`` and ``DISPLAY`` are unset (a
+command that needs a display fails here as it would there); ``ICPI_CACHE_DIR`` is a folder of
+the run (no reply from the user's cache is reused); ``OPENAI_BASE_URL`` points at a stub
+OpenAI-compatible server on 127.0.0.1 that answers every completion with three small numbers
+(there is no internet; ``openai:MODEL`` specs work unchanged), ``OPENAI_API_KEY`` is a dummy.
+
+How each command is run: the first rule of `RULES` whose ``match`` (a regex, searched in the
+command as written) matches decides: ``skip`` it (with the reason), or run it after the
+rule's ``replace`` pairs (regex, replacement; ``{repo}`` is the checkout) and with its
+``append`` text added. The substitutions of `EVERYWHERE` apply to every command first (paths
+of the checkout's own scripts). A command that no rule matches runs exactly as written. A command
+that reads as run exactly like one that ran before (on another page) is not run again. Rules
+exist for three reasons only, each said in its ``why``: the command needs what this machine
+has not (a Ray cluster, a robot, a person at the keyboard); it is long (the paper's protocol,
+a dataset build): then it runs with tiny arguments; or it would write into the checkout (a
+shipped dataset).
+
+Adding a command to the docs: nothing to do if it runs in under `TIMEOUT_S` seconds as
+written. Otherwise add a rule (most specific first). A failure names the file, the line and
+the command, and prints the command as run and the end of its output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import hashlib
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+#: the pages whose commands are run, relative to the checkout
+DOCS = ("README.md", "docs/*.md")
+SHELL_LANGUAGES = ("bash", "sh", "shell")
+PYTHON_LANGUAGES = ("python",)
+#: seconds a command may take unless its rule says otherwise
+TIMEOUT_S = 180.0
+#: lines of a failed command's output that are printed
+TAIL_LINES = 40
+#: the tiny arguments of a benchmark: one instance, one iteration (every method proposes once)
+TINY_RUN = "--instances 1 --iterations 1"
+
+
+@dataclass(frozen=True)
+class Rule:
+    """How the commands that `match` matches are run (module docstring)."""
+
+    match: str
+    why: str
+    skip: bool = False
+    replace: tuple[tuple[str, str], ...] = ()
+    append: str = ""
+    timeout: float = TIMEOUT_S
+
+
+#: applied to every command, in order: the checkout's own files, reached from the temporary
+#: folder the commands run in
+EVERYWHERE: tuple[tuple[str, str], ...] = (
+    (r"(^|[\s;])(benchmarks|scripts)/", r"\1{repo}/\2/"),
+    (r"(^|\s)source \.venv/", r"\1source {repo}/.venv/"),
+    # the reader's robot (docs/real-systems.md): the simulated executor stands in for it
+    (r'"python my_robot\.py"', '"python -m icpi.tasks.executor_sim"'),
+)
+
+#: first match wins; most specific first
+RULES: tuple[Rule, ...] = (
+    # -- needs what a CI machine has not
+    Rule(
+        r"^bash \S*scripts/test\.sh",
+        "CI's own test command: this checker runs beside it",
+        skip=True,
+    ),
+    Rule(r"--ray (auto|ray://)", "needs a running Ray cluster at that address", skip=True),
+    Rule(r"--executor manual", "interactive: a person types each outcome", skip=True),
+    Rule(r"\s\.\.\.(\s|$)", "options elided on the page (`...`)", skip=True),
+    Rule(
+        r"^icpi\.methods\.register\(",
+        "a fragment: `build` is the reader's own factory",
+        skip=True,
+    ),
+    # -- long: run with tiny arguments
+    Rule(
+        r"scripts/quickstart\.sh",
+        "the main job (minutes): one instance, one iteration (arguments go to icpi benchmark)",
+        append=f" {TINY_RUN} --out quickstart",
+        timeout=420,
+    ),
+    Rule(
+        r"^icpi dataset build",
+        "a dataset build (minutes), and it would overwrite the shipped file: 2 instances x 2 "
+        "samples, written here",
+        append=" --instances 2 --samples-per-instance 2 --out built.npz",
+    ),
+    Rule(
+        r"^icpi dataset collect",
+        "30 x 10 robot executions: 2 guides x 2 alternatives",
+        replace=((r"--guides \d+", "--guides 2"), (r"--alternatives \d+", "--alternatives 2")),
+    ),
+    Rule(
+        r"^icpi improve .*--iterations [1-9][0-9]",
+        "10 or more live iterations: one",
+        replace=((r"--iterations \d+", "--iterations 1"),),
+    ),
+    Rule(
+        r"^icpi benchmark --preset paper .*--out runs/table1",
+        "Table 1's protocol (days): two tasks, 4 instances (the figures below use instance 3 and "
+        "rope-swing-gc), one iteration",
+        append=" --task slide,rope-swing-gc --instances 4 --iterations 1",
+        timeout=420,
+    ),
+    Rule(
+        r"^icpi benchmark --preset (paper|ablations)(?!.*--dry-run)",
+        "the paper's protocol (days): one task, one instance, one iteration; two workers at most",
+        replace=((r"--workers \d+", "--workers 2"),),
+        append=f" --task slide {TINY_RUN}",
+        timeout=300,
+    ),
+    Rule(
+        r"^icpi benchmark --preset quickstart$",
+        "the main job (minutes): one instance, one iteration",
+        append=f" {TINY_RUN}",
+    ),
+    Rule(
+        r"^icpi benchmark (?!--out \S+$)(?!.*--dry-run)",
+        "N x K episodes (minutes to hours): one instance, one iteration",
+        replace=((r"--instances \d+", ""), (r"--iterations \d+", "")),
+        append=f" {TINY_RUN}",
+        timeout=300,
+    ),
+    Rule(
+        r"^for t in .* icpi benchmark ",
+        "Table 1's baselines at N = 100 (hours): one instance, one iteration",
+        replace=((r"--instances \d+", "--instances 1"), (r"--iterations \d+", "--iterations 1")),
+        timeout=300,
+    ),
+    Rule(
+        r"benchmarks/policy_box\.py --samples \d+",
+        "200 draws per task (minutes): 2",
+        replace=((r"--samples \d+", "--samples 2"),),
+    ),
+    Rule(
+        r"benchmarks/rollout_speed\.py$",
+        "20 rollouts x 3 timings per task: 2 x 1",
+        append=" --rollouts 2 --repeats 1",
+    ),
+    Rule(
+        r"benchmarks/llm_speed\.py$",
+        "5 ICPI proposals on the embedded model, in icpi and bare: one",
+        append=" --iterations 1",
+        timeout=300,
+    ),
+)
+
+
+@dataclass(frozen=True)
+class Command:
+    """One command of a page: where it is, its language and its text as written."""
+
+    file: str
+    line: int
+    language: str
+    text: str
+
+    @property
+    def where(self) -> str:
+        return f"{self.file}:{self.line}"
+
+
+# ---------------------------------------------------------------------------- extraction
+
+
+def extract(path: Path, name: str | None = None) -> list[Command]:
+    """The commands of one Markdown file (module docstring), with their first line numbers."""
+    name = name or str(path)
+    commands: list[Command] = []
+    language: str | None = None
+    block: list[tuple[int, str]] = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        fence = re.match(r"^\s*```\s*([\w+-]*)", line)
+        if fence and language is None:
+            language = fence.group(1).lower() or "text"
+            block = []
+        elif fence:
+            if language in SHELL_LANGUAGES:
+                commands += _shell_commands(name, block, language)
+            elif language in PYTHON_LANGUAGES and block:
+                text = "\n".join(text for _, text in block).strip("\n")
+                commands.append(Command(name, block[0][0], language, text))
+            language = None
+        elif language is not None:
+            block.append((number, line))
+    return commands
+
+
+_OPENERS = re.compile(r"^(for|while|until|if|case)\b")
+_CLOSERS = re.compile(r"(^|[;\s])(done|fi|esac)\s*$")
+
+
+def _shell_commands(name: str, block: list[tuple[int, str]], language: str) -> list[Command]:
+    # logical lines: a line ending in a backslash goes on with the next one
+    logical: list[tuple[int, str]] = []
+    pending: list[str] = []
+    first = 0
+    for number, raw in block:
+        line = strip_comment(raw).strip()
+        if not pending:
+            if not line:
+                continue
+            first = number
+        continued = line.endswith("\\")
+        pending.append(line[:-1].rstrip() if continued else line)
+        if not continued:
+            logical.append((first, " ".join(p for p in pending if p)))
+            pending = []
+    if pending:
+        logical.append((first, " ".join(p for p in pending if p)))
+    # commands: a compound command (for ... done) goes on through its closing word
+    commands: list[Command] = []
+    depth = 0
+    text = ""
+    for number, line in logical:
+        if not text:
+            first, text = number, line
+        else:  # inside a compound command: bash takes "do x", "x; done"
+            text += (" " if re.search(r"(^|\s)(do|then|else|in)$", text) else "; ") + line
+        depth += bool(_OPENERS.match(line)) - bool(_CLOSERS.search(line))
+        if depth <= 0:
+            commands.append(Command(name, first, language, text))
+            text, depth = "", 0
+    if text:
+        commands.append(Command(name, first, language, text))
+    return commands
+
+
+def strip_comment(line: str) -> str:
+    """`line` without a trailing ``# comment`` (a ``#`` that starts a word outside quotes)."""
+    quote = None
+    for i, char in enumerate(line):
+        if quote:
+            if char == quote:
+                quote = None
+        elif char in "'\"":
+            quote = char
+        elif char == "#" and (i == 0 or line[i - 1].isspace()):
+            return line[:i]
+    return line
+
+
+def commands_of(repo: Path = REPO, docs: tuple[str, ...] = DOCS) -> list[Command]:
+    """Every command of the pages `docs`, in page order."""
+    found: list[Command] = []
+    for pattern in docs:
+        for path in sorted(glob.glob(str(repo / pattern))):
+            found += extract(Path(path), str(Path(path).relative_to(repo)))
+    return found
+
+
+# ----------------------------------------------------------------------------- planning
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How one command is run: the text run (None when skipped), the rule and its reason."""
+
+    command: Command
+    run: str | None
+    rule: Rule | None
+    timeout: float
+
+    @property
+    def why(self) -> str:
+        return self.rule.why if self.rule else "as written"
+
+
+def rule_for(text: str, rules: tuple[Rule, ...] = RULES) -> Rule | None:
+    """The first rule whose pattern matches `text`, or None."""
+    return next((r for r in rules if re.search(r.match, text)), None)
+
+
+def plan(command: Command, repo: Path = REPO, rules: tuple[Rule, ...] = RULES) -> Plan:
+    """What running `command` means (module docstring)."""
+    rule = rule_for(command.text, rules)
+    if rule is not None and rule.skip:
+        return Plan(command, None, rule, 0.0)
+    text = command.text
+    if command.language in SHELL_LANGUAGES:
+        for pattern, replacement in EVERYWHERE:
+            text = re.sub(pattern, replacement, text)
+    if rule is not None:
+        for pattern, replacement in rule.replace:
+            text = re.sub(pattern, replacement, text)
+        text = re.sub(r"  +", " ", text).rstrip() + rule.append
+    text = text.replace("{repo}", str(repo))
+    return Plan(command, text, rule, rule.timeout if rule else TIMEOUT_S)
+
+
+# ------------------------------------------------------------------------------ running
+
+
+class StubEndpoint:
+    """An OpenAI-compatible server on 127.0.0.1: GET /v1/models, POST /v1/completions and
+    /v1/chat/completions, each answered with three numbers drawn from the request (so that a
+    retry at another seed gets another answer)."""
+
+    def __init__(self) -> None:
+        class Handler(BaseHTTPRequestHandler):
+            def do_GET(self):  # noqa: N802 - http.server's name
+                if self.path.rstrip("/").endswith("/models"):
+                    self._send({"object": "list", "data": [
+                        {"id": "stub", "object": "model", "owned_by": "doc-check"}]})  # fmt: skip
+                else:
+                    self._send({"error": {"message": "not found"}}, 404)
+
+            def do_POST(self):  # noqa: N802
+                request = json.loads(self.rfile.read(int(self.headers.get("Content-Length", 0))))
+                digest = hashlib.sha256(json.dumps(request, sort_keys=True).encode()).digest()
+                text = " ".join(f"{(b - 128) / 4000:.3f}" for b in digest[:3])
+                choice = {"index": 0, "finish_reason": "stop", "logprobs": None}
+                if self.path.endswith("/chat/completions"):
+                    choice["message"] = {"role": "assistant", "content": text}
+                    kind = "chat.completion"
+                else:
+                    choice["text"] = text
+                    kind = "text_completion"
+                self._send({"id": "stub", "object": kind, "created": 0,
+                            "model": request.get("model"), "choices": [choice]})  # fmt: skip
+
+            def _send(self, body, status=200):
+                data = json.dumps(body).encode()
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def log_message(self, *args):
+                pass
+
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}/v1"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def environment(scratch: Path, endpoint: str, repo: Path = REPO) -> dict[str, str]:
+    """A headless machine's environment for the commands (module docstring)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env["PATH"] = f"{repo / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+    env["ICPI_CACHE_DIR"] = str(scratch / "llm-cache")
+    env["OPENAI_BASE_URL"] = endpoint
+    env["OPENAI_API_KEY"] = "doc-check"
+    env.pop("VIRTUAL_ENV", None)
+    return env
+
+
+@dataclass
+class Outcome:
+    plan: Plan
+    ok: bool
+    seconds: float
+    output: str = ""
+
+    def report(self) -> str:
+        c = self.plan.command
+        if self.plan.run is None:
+            return f"skip {c.where}: {c.text}  ({self.plan.why})"
+        if self.ok:
+            return f"ok   {c.where} ({self.seconds:.0f} s): {c.text}"
+        tail = "\n".join(self.output.splitlines()[-TAIL_LINES:])
+        return (
+            f"FAIL {c.where}: {c.text}\n     run as: {self.plan.run}  ({self.plan.why})\n"
+            f"     after {self.seconds:.0f} s; the end of its output:\n{tail}"
+        )
+
+
+def run(plan_: Plan, cwd: Path, env: dict[str, str]) -> Outcome:
+    """Run one planned command in `cwd`."""
+    if plan_.run is None:
+        return Outcome(plan_, True, 0.0)
+    if plan_.command.language in PYTHON_LANGUAGES:
+        script = cwd / f"block_{plan_.command.line}.py"
+        script.write_text(plan_.run + "\n")
+        argv = ["python", script.name]
+    else:
+        argv = ["bash", "-euo", "pipefail", "-c", plan_.run]
+    started = time.perf_counter()
+    try:
+        done = subprocess.run(
+            argv, cwd=cwd, env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+            timeout=plan_.timeout,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired as exc:
+        output = (exc.stdout or "") + (exc.stderr or "")
+        if isinstance(output, bytes):
+            output = output.decode(errors="replace")
+        message = (
+            f"\n(killed after {plan_.timeout:.0f} s: give it a rule with tiny arguments in "
+            "scripts/check_doc_commands.py, RULES)"
+        )
+        return Outcome(plan_, False, time.perf_counter() - started, output + message)
+    seconds = time.perf_counter() - started
+    output = done.stdout + done.stderr + f"\n(exit status {done.returncode})"
+    return Outcome(plan_, done.returncode == 0, seconds, output)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--list", action="store_true", help="print each command and its plan")
+    parser.add_argument(
+        "--only", default=None, help="run only the commands of files whose path contains this"
+    )
+    args = parser.parse_args(argv)
+    plans = [plan(c) for c in commands_of() if args.only is None or args.only in c.file]
+    if args.list:
+        for p in plans:
+            shown = "skipped" if p.run is None else p.run
+            print(f"{p.command.where}: {p.command.text}\n    -> {shown}  ({p.why})")
+        return 0
+    endpoint = StubEndpoint()
+    failures = 0
+    seen: dict[tuple[str, str | None], str] = {}
+    started = time.perf_counter()
+    try:
+        with tempfile.TemporaryDirectory(prefix="icpi-doc-commands-") as scratch:
+            scratch = Path(scratch)
+            env = environment(scratch, endpoint.url)
+            for file in dict.fromkeys(p.command.file for p in plans):
+                cwd = scratch / re.sub(r"\W", "_", file)
+                cwd.mkdir()
+                for p in (p for p in plans if p.command.file == file):
+                    key = (p.command.language, p.run)
+                    if p.run is not None and key in seen:
+                        p = Plan(
+                            p.command, None, Rule("", f"the same command ran at {seen[key]}"), 0
+                        )
+                    elif p.run is not None:
+                        seen[key] = p.command.where
+                    outcome = run(p, cwd, env)
+                    print(outcome.report(), flush=True)
+                    failures += not outcome.ok
+    finally:
+        endpoint.close()
+    ran = sum(p.run is not None for p in plans)
+    print(
+        f"{ran - failures} of {ran} commands ran ({len(plans) - ran} skipped, {failures} failed) "
+        f"in {time.perf_counter() - started:.0f} s"
+    )
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""The documentation command checker (scripts/check_doc_commands.py, run by .ci/run): how it
+reads commands out of Markdown, which rule runs each documented command, and what a failure
+says. The commands themselves run in CI, not here."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+_spec = importlib.util.spec_from_file_location(
+    "check_doc_commands", REPO / "scripts" / "check_doc_commands.py"
+)
+checker = importlib.util.module_from_spec(_spec)
+sys.modules["check_doc_commands"] = checker
+_spec.loader.exec_module(checker)
+
+PAGE = """# A page
+
+```bash
+icpi tasks                      # a comment
+# a line that is only a comment
+
+icpi benchmark --task slide \\
+    --instances 100 --out "runs/a #1"
+for t in a b; do
+  echo $t \\
+     done-ish
+done
+```
+
+```python
+print("one program")
+print("of two lines")
+```
+
+```json
+{"not": "run"}
+```
+"""
+
+
+def test_commands_are_read_with_their_lines_continuations_and_compounds(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text(PAGE)
+    found = checker.extract(page, "page.md")
+    assert [(c.line, c.language) for c in found] == [
+        (4, "bash"), (7, "bash"), (9, "bash"), (16, "python")
+    ]  # fmt: skip
+    assert found[0].text == "icpi tasks"
+    assert found[1].text == 'icpi benchmark --task slide --instances 100 --out "runs/a #1"'
+    assert found[2].text == "for t in a b; do echo $t done-ish; done"
+    assert found[3].text == 'print("one program")\nprint("of two lines")'
+
+
+def test_every_documented_command_has_a_plan_and_every_rule_is_used():
+    commands = checker.commands_of()
+    assert len(commands) > 30
+    plans = [checker.plan(c) for c in commands]
+    for p in plans:
+        assert p.run is not None or p.rule is not None, p.command.where
+        if p.run is not None:
+            assert "{repo}" not in p.run
+            # the long protocols always shrink: no benchmark runs 100 instances or 20 iterations
+            assert not re.search(r"--instances (100|[1-9]\d)\b", p.run), p.command.where
+            assert "my_robot.py" not in p.run, p.command.where
+            # nothing writes into the shipped datasets
+            if p.run.startswith("icpi dataset build"):
+                assert "--out " in p.run, p.command.where
+    used = {p.rule.match for p in plans if p.rule is not None}
+    stale = [r.match for r in checker.RULES if r.match not in used]
+    assert not stale, f"rules that match no documented command (remove them): {stale}"
+
+
+def test_the_first_matching_rule_wins_and_a_skip_says_why():
+    text = "icpi benchmark --preset paper --ray auto"
+    rule = checker.rule_for(text)
+    assert rule.skip and "Ray cluster" in rule.why
+    plan = checker.plan(checker.Command("x.md", 3, "bash", "icpi benchmark --task slide"))
+    assert plan.run == "icpi benchmark --task slide " + checker.TINY_RUN
+    assert "one instance" in plan.why
+
+
+@pytest.mark.parametrize("language", ["bash", "python"])
+def test_a_failure_names_the_file_the_line_and_the_command(tmp_path, language):
+    text = "exit 3" if language == "bash" else "raise SystemExit(3)"
+    command = checker.Command("docs/page.md", 12, language, text)
+    outcome = checker.run(checker.plan(command), tmp_path, checker.environment(tmp_path, "x"))
+    assert not outcome.ok
+    report = outcome.report()
+    assert report.startswith(f"FAIL docs/page.md:12: {text}") and "exit status 3" in report
+
+
+def test_commands_run_headless_with_the_checkouts_tools(tmp_path, monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    monkeypatch.setenv("DISPLAY", ":0")
+    env = checker.environment(tmp_path, "http://127.0.0.1:1/v1")
+    assert "MUJOCO_GL" not in env and "DISPLAY" not in env
+    assert env["PATH"].split(":")[0] == str(REPO / ".venv" / "bin")
+    assert env["ICPI_CACHE_DIR"].startswith(str(tmp_path))
+    command = checker.Command("x.md", 1, "bash", "icpi --help > /dev/null")
+    assert checker.run(checker.plan(command), tmp_path, env).ok
+
+
+def test_the_stub_endpoint_answers_three_numbers(tmp_path):
+    import icpi.llm
+    from icpi.llm.base import CompletionRequest
+
+    endpoint = checker.StubEndpoint()
+    try:
+        model = icpi.llm.make_model(f"openai:stub@{endpoint.url}", cache=None)
+        reply = model.generate(CompletionRequest(prompt="p", max_tokens=8))
+        assert len(reply.text.split()) == 3
+    finally:
+        endpoint.close()
