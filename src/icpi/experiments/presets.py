@@ -10,10 +10,11 @@ number of rollouts and LLM queries and an estimate of the wall time
 
 ``paper``
     Table 1's protocol (paper Sec. 5.1.2): the simulated tasks ``slide``, ``slide-gc``,
-    ``rope-swing``, ``rope-swing-gc`` (and ``roll-gc``, the simulated twin of the paper's real
-    ``roll-gc-real``, once it is registered), N = 100 held-out instances, K = 20, the methods
-    tagged "paper" (the seven of Table 1), on the embedded model unless ``--model`` names
-    others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``). The LLM methods
+    ``rope-swing``, ``rope-swing-gc`` and ``roll-gc``, the simulated twin of the paper's real
+    ``roll-gc-real`` (an optional task: the preset runs it when it is registered, as it is in
+    this package; docs/benchmarks.md says how that column differs from the paper's), N = 100
+    held-out instances, K = 20, the methods tagged "paper" (the seven of Table 1), on the
+    embedded model unless ``--model`` names others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``). The LLM methods
     run the paper's loop: one query per proposal, and a reply that repeats an executed policy
     is executed again (``resample_repeats=false``: the appendix's In-Weights history holds
     the same policy twice, and its reply repeats it once more).
@@ -31,8 +32,8 @@ number of rollouts and LLM queries and an estimate of the wall time
     baselines (ICSI, In-Weights) are left out: each would add another 60 embedded-model
     proposals (about 4 minutes each on 2 cores), which breaks the budget; Bayes Opt stays
     although its proposals are the slowest of the baselines (about 0.3 s of CPU each, 60 of
-    them). It keeps the methods' own defaults (``resample_repeats=true``; docs/methods.md says
-    why). See docs/benchmarks.md for what each preset costs.
+    them). It keeps the methods' own defaults (``resample_repeats=true``; docs/methods.md,
+    "Repeated replies", says why). See docs/benchmarks.md for what each preset costs.
 
 A preset's method options (``Preset.method_options``) go to every method of the run that
 declares them; an ``--option`` given for a method overrides them (`Preset.options_for`).
