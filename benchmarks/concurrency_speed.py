@@ -99,8 +99,8 @@ def main() -> None:
 
     from icpi.experiments import (
         PlanRequest,
-        SerialExecutor,
-        ThreadExecutor,
+        SerialPool,
+        ThreadPool,
         read_results,
         run_benchmark,
     )
@@ -126,10 +126,10 @@ def main() -> None:
                 model_options={"cache": False, "timeout": args.timeout},
             )
             seeds = range(i * args.instances, (i + 1) * args.instances)
-            executor = ThreadExecutor(level) if level > 1 else SerialExecutor()
+            pool = ThreadPool(level) if level > 1 else SerialPool()
             start = time.perf_counter()
             path = run_benchmark(request, instances=seeds, iterations=args.iterations,
-                                 out=Path(tmp) / f"n{level}", executor=executor)  # fmt: skip
+                                 out=Path(tmp) / f"n{level}", pool=pool)  # fmt: skip
             wall = time.perf_counter() - start
             records = read_results(path)
             proposals = [r for r in records if r["iteration"] > 0]

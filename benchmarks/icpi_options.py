@@ -20,8 +20,9 @@ import argparse
 import statistics
 from pathlib import Path
 
-from icpi.experiments import build_plans, load_run, run_benchmark, summarise_run
+from icpi.experiments import build_plans, run_benchmark
 from icpi.llm.base import CompletionRequest
+from icpi.report import load_run, summarise_run
 
 DEFAULT_TASKS = ("slide", "slide-gc", "rope-swing", "rope-swing-gc")
 DEFAULT_SETTINGS = ("paper=", "scaled-int=numbers=scaled-int", "self-consistency=samples=5")

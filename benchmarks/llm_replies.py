@@ -17,7 +17,7 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
-from icpi.experiments import load_run
+from icpi.report import load_run
 
 
 def main() -> None:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from icpi.experiments.summary import load_run, method_label, summarise_run
+from icpi.report.summary import load_run, method_label, summarise_run
 
 #: paper Table 1: method -> task -> (mean, std); "-" cells left out
 PAPER_TABLE_1: dict[str, dict[str, tuple[float, float]]] = {

@@ -4,9 +4,9 @@
     python benchmarks/parallel_speed.py --task slide --instances 6 --iterations 5
 
 Runs the same benchmark (the methods that query no language model, on one task) into fresh
-folders with each executor, checks that every run wrote the same records (apart from timing
+folders with each pool, checks that every run wrote the same records (apart from timing
 fields), and prints the wall times and their ratios to the serial run. Times include each
-executor's start-up (spawning worker processes, starting a local Ray instance), as a user
+pool's start-up (spawning worker processes, starting a local Ray instance), as a user
 sees them. Measure on an otherwise idle machine; a shared one makes the ratios noisy.
 """
 
@@ -39,21 +39,21 @@ def main() -> None:
     import icpi.methods
     from icpi.experiments import (
         PlanRequest,
-        ProcessExecutor,
-        RayExecutor,
-        SerialExecutor,
+        ProcessPool,
+        RayPool,
+        SerialPool,
         run_benchmark,
     )
 
     methods = tuple(m for m in icpi.methods.names("paper") if not icpi.methods.uses_llm(m))
     request = PlanRequest(tasks=(args.task,), methods=methods)
     runs = [
-        ("serial", SerialExecutor),
-        ("1 worker process", lambda: ProcessExecutor(1)),
-        (f"{args.workers} worker processes", lambda: ProcessExecutor(args.workers)),
+        ("serial", SerialPool),
+        ("1 worker process", lambda: ProcessPool(1)),
+        (f"{args.workers} worker processes", lambda: ProcessPool(args.workers)),
     ]
     if not args.no_ray:
-        runs.append((f"local Ray, {args.workers} CPUs", lambda: RayExecutor(cpus=args.workers)))
+        runs.append((f"local Ray, {args.workers} CPUs", lambda: RayPool(cpus=args.workers)))
     rollouts = len(methods) * args.instances * (args.iterations + 1)
     print(f"task {args.task}; methods {', '.join(methods)}; N={args.instances}, "
           f"K={args.iterations}: {rollouts} rollouts per run")  # fmt: skip
@@ -67,7 +67,7 @@ def main() -> None:
                 instances=range(args.instances),
                 iterations=args.iterations,
                 out=Path(tmp) / name.replace(" ", "-").replace(",", ""),
-                executor=make(),
+                pool=make(),
             )
             times[name] = time.perf_counter() - start
             outcomes[name] = outcome(path)
@@ -80,7 +80,7 @@ def main() -> None:
     for name, seconds in times.items():
         print(f"| {name} | {seconds:.1f} | {times['serial'] / seconds:.2f} |")
     if not same:
-        raise SystemExit("the executors disagree: see the records")
+        raise SystemExit("the pools disagree: see the records")
 
 
 if __name__ == "__main__":

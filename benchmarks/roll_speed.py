@@ -24,7 +24,7 @@ def main() -> None:
     parser.add_argument("--rates", type=float, nargs="+", default=[0.0, 2.0, 10.0])
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    space = roll.SPACE
+    space = roll.POLICY_SPACE
     thetas = rng.uniform(space.low, space.high, size=(args.rollouts, space.dim))
     print(
         f"{'track rate':>10} {'first s':>8} {'rollout s':>10} {'sim s':>7} {'track s':>8} "

@@ -17,7 +17,7 @@ from icpi.cli import app
 from icpi.data import load
 
 runner = CliRunner()
-SIM = f"{sys.executable} -m icpi.tasks.executor_sim"
+SIM = f"{sys.executable} -m icpi.tasks.real.executor_sim"
 
 
 def invoke(*args: str, input: str | None = None):

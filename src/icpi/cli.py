@@ -32,8 +32,8 @@ from rich.table import Table
 
 if TYPE_CHECKING:
     from icpi.experiments import TaskPlan
-    from icpi.experiments.report import ReportFiles
-    from icpi.experiments.summary import Summary
+    from icpi.report.summary import Summary
+    from icpi.report.tables import ReportFiles
 
 app = typer.Typer(
     help="In-context policy improvement (CoRL 2025): tasks, benchmarks, reports, datasets.",
@@ -313,20 +313,20 @@ def benchmark_command(
     from icpi.experiments import (
         BenchmarkProgress,
         PlanRequest,
-        SerialExecutor,
-        ThreadExecutor,
-        executor_for,
+        SerialPool,
+        ThreadPool,
         models_in_use,
         new_run_folder,
+        pool_for,
         presets,
         read_config,
         run_benchmark,
     )
-    from icpi.experiments.report import write_report
     from icpi.llm.base import LLMError
     from icpi.methods.base import MethodError
+    from icpi.report.tables import write_report
     from icpi.tasks.base import TaskError
-    from icpi.tasks.executor import ExecutorError, OperatorStopped
+    from icpi.tasks.real.executor import ExecutorError, OperatorStopped
 
     with user_errors():
         _check_count("--instances", instances, 1)
@@ -381,7 +381,7 @@ def benchmark_command(
             options = icpi.methods.parse_options(option or [], run_methods)
 
         model_options = _model_options(constrain, cache, no_cache, request_timeout, request_retries)
-        executor = executor_for(workers=workers, concurrency=concurrency, ray=ray)
+        executor = pool_for(workers=workers, concurrency=concurrency, ray=ray)
         request = PlanRequest(
             tasks=tuple(task_names),
             methods=tuple(method_names) if method_names is not None else None,
@@ -393,7 +393,7 @@ def benchmark_command(
         plans = request()
         # a real system's executor lives in this process: its episodes run here, one at a time
         attach_executors([plan.task for plan in plans], executor_command, executor_timeout)
-        if executor_command is not None and not isinstance(executor, SerialExecutor):
+        if executor_command is not None and not isinstance(executor, SerialPool):
             raise fail(
                 "a real task (--executor) runs one episode at a time in this process, on one "
                 "robot: drop --workers, --concurrency and --ray"
@@ -401,7 +401,7 @@ def benchmark_command(
         if dry_run:
             print_estimate(plans, seeds, iterations, models, out)
             return
-        if isinstance(executor, SerialExecutor | ThreadExecutor):
+        if isinstance(executor, SerialPool | ThreadPool):
             # the models answer in this process: load them now, not in the first episode
             for lazy in models_in_use(plans):
                 with console.status(f"loading model {lazy.spec} ..."):
@@ -422,7 +422,7 @@ def benchmark_command(
                     iterations=iterations,
                     out=folder,
                     progress=progress,
-                    executor=executor,
+                    pool=executor,
                 )
         except KeyboardInterrupt:
             say(
@@ -512,7 +512,7 @@ def report_command(
 ) -> None:
     """Print Table 1 (final best cost, mean (std)), and Table 2 when the run holds ICPI
     ablations; save them (markdown, CSV, LaTeX) with the convergence plots."""
-    from icpi.experiments.report import write_report
+    from icpi.report.tables import write_report
 
     with user_errors():
         print_report(*write_report(results, out))
@@ -520,7 +520,7 @@ def report_command(
 
 def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None:
     """Print the tables of a written report, its notes and the files it saved."""
-    from icpi.experiments.report import rich_tables
+    from icpi.report.tables import rich_tables
 
     for table in rich_tables(summary):
         console.print(table)
@@ -551,7 +551,7 @@ def figure_qualitative_command(
 ) -> None:
     """Every iteration of one episode in one picture (state paths coloured by iteration, the
     goal, the best marked) beside rendered frames of its first and best rollouts."""
-    from icpi.experiments.qualitative import qualitative_figure
+    from icpi.report.qualitative import qualitative_figure
 
     with user_errors():
         _check_count("--frames", frames, 0)
@@ -788,7 +788,7 @@ def attach_executors(tasks: list, spec: str | None, timeout_s: float | None) -> 
         if real:
             raise fail(
                 f'task {real[0].name!r} runs on a real system: give --executor "COMMAND" '
-                "(the command that executes a rollout, see `icpi.tasks.executor`) or "
+                "(the command that executes a rollout, see `icpi.tasks.real.executor`) or "
                 "--executor manual"
             )
         if timeout_s is not None:
@@ -850,11 +850,11 @@ def improve_command(
     from icpi.experiments import new_run_folder, run_benchmark
     from icpi.experiments.improve import LiveEpisode, improve_plan, parse_goal
     from icpi.experiments.plans import models_in_use
-    from icpi.experiments.report import write_report
     from icpi.llm.base import LLMError
     from icpi.methods.base import MethodError
+    from icpi.report.tables import write_report
     from icpi.tasks.base import TaskError
-    from icpi.tasks.executor import ExecutorError, OperatorStopped
+    from icpi.tasks.real.executor import ExecutorError, OperatorStopped
 
     with user_errors():
         _check_count("--iterations", iterations, 1)
@@ -990,7 +990,7 @@ def dataset_collect_command(
     """Gather a hindsight dataset on the hardware, journaled as it happens; resumable."""
     import icpi.tasks
     from icpi.data.hindsight import HindsightSettings, build_hindsight
-    from icpi.tasks.executor import ExecutorError, OperatorStopped
+    from icpi.tasks.real.executor import ExecutorError, OperatorStopped
 
     with user_errors():
         _check_count("--guides", guides, 1)

@@ -404,10 +404,10 @@ def test_real_task_resume_reproduces_an_uninterrupted_run(tmp_path, name):
 
 
 def test_a_real_system_runs_one_episode_at_a_time(tmp_path):
-    from icpi.experiments import ThreadExecutor
+    from icpi.experiments import ThreadPool
 
     with pytest.raises(RunnerError, match="'fake-real' runs on a real system.*2 threads"):
         run_benchmark([TaskPlan(task=RealTask(), methods={"halfway": HalfwayMethod()})],
                       instances=[0], iterations=2, out=tmp_path / "run",
-                      executor=ThreadExecutor(2))  # fmt: skip
+                      pool=ThreadPool(2))  # fmt: skip
     assert not (tmp_path / "run").exists()

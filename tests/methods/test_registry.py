@@ -274,8 +274,8 @@ def test_one_registration_is_seen_by_the_cli_the_runner_and_the_report(tmp_path,
     from typer.testing import CliRunner
 
     from icpi.cli import app
-    from icpi.experiments import summarise
     from icpi.experiments.store import read_results
+    from icpi.report import summarise
 
     install_fake_registries(monkeypatch)  # fake tasks; a method registry of fakes only
     methods.register(

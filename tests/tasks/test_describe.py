@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import icpi.tasks
-from icpi.tasks import TaskError, rope_swing, slide, ur5e
+from icpi.tasks import TaskError, rope_swing, slide
+from icpi.tasks.arms import ur5e
 
 #: the appendix's slide task text, from "A robot is positioned" through "list of values."
 APPENDIX_SLIDE = "\n\n".join(

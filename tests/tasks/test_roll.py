@@ -12,7 +12,7 @@ import pytest
 
 import icpi.tasks
 from icpi.tasks import TaskError, roll
-from icpi.tasks.tracker import TrackingError
+from icpi.tasks.real.tracker import TrackingError
 
 MU, MU_R, G, R = roll.SLIDING_FRICTION, roll.ROLLING_RESISTANCE, roll.GRAVITY, roll.BALL_RADIUS
 
@@ -23,11 +23,11 @@ def task() -> roll.RollGoalTask:
 
 
 @pytest.fixture(scope="module")
-def scene(task: roll.RollGoalTask) -> roll.BallRoll:
+def scene(task: roll.RollGoalTask) -> roll.RollSim:
     return task.simulation()
 
 
-def spin_world(scene: roll.BallRoll, full: np.ndarray) -> np.ndarray:
+def spin_world(scene: roll.RollSim, full: np.ndarray) -> np.ndarray:
     """The ball's angular velocity in the world frame (free joints give it in the body's)."""
     w_cols = scene.index.qvel("ball")[3:6]
     q_cols = scene.index.qpos("ball")[3:7]
@@ -39,7 +39,7 @@ def spin_world(scene: roll.BallRoll, full: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("v0", [0.35, 0.7])
 def test_free_roll_slides_then_rolls_then_stops_as_billiards_theory_says(
-    scene: roll.BallRoll, v0: float
+    scene: roll.RollSim, v0: float
 ) -> None:
     full = scene.free_roll((v0, 0.0))
     t = full[:, 0] - full[0, 0]
@@ -66,7 +66,7 @@ def test_free_roll_slides_then_rolls_then_stops_as_billiards_theory_says(
 
 
 def test_mujoco_friction_coefficients_realise_the_billiards_constants(
-    scene: roll.BallRoll,
+    scene: roll.RollSim,
 ) -> None:
     pair = scene.model.pair("ball_cloth")
     assert pair.friction[0] == MU
@@ -82,7 +82,7 @@ def test_mujoco_friction_coefficients_realise_the_billiards_constants(
     assert scene.model.body("ball").mass[0] == pytest.approx(roll.BALL_MASS)
 
 
-def test_tracked_pixel_agrees_with_the_pinhole_projection(scene: roll.BallRoll) -> None:
+def test_tracked_pixel_agrees_with_the_pinhole_projection(scene: roll.RollSim) -> None:
     """Over a sweep of ball positions over the playing surface in front of the tool (< 0.5 px;
     behind it the arm hides the ball from the camera, as it would on a real table)."""
     low, high = scene.playing_surface()
@@ -105,7 +105,7 @@ def test_tracked_pixel_agrees_with_the_pinhole_projection(scene: roll.BallRoll) 
     np.testing.assert_allclose(scene.start_pixel, scene.project(roll.BALL_START), atol=0.5)
 
 
-def test_tracker_reports_a_ball_it_cannot_see(scene: roll.BallRoll) -> None:
+def test_tracker_reports_a_ball_it_cannot_see(scene: roll.RollSim) -> None:
     spline, _ = scene.plan(scene.tool_start(0.0), 0.0, 0.112)
     hold = np.concatenate([spline(0.0), np.zeros(7)])
     state = scene._initial_state(spline(0.0), hold, (0.0, 0.0))
@@ -114,7 +114,7 @@ def test_tracker_reports_a_ball_it_cannot_see(scene: roll.BallRoll) -> None:
         scene.track(state)
 
 
-def test_camera_sees_the_whole_playing_surface(scene: roll.BallRoll, task) -> None:
+def test_camera_sees_the_whole_playing_surface(scene: roll.RollSim, task) -> None:
     low, high = scene.playing_surface()
     corners = np.array([[x, y] for x in (low[0], high[0]) for y in (low[1], high[1])])
     assert np.all(scene.camera.contains(scene.project(corners)))
@@ -158,7 +158,7 @@ def test_rollout_is_deterministic_and_scored_in_pixels(task: roll.RollGoalTask) 
 def test_outcome_barely_moves_when_the_timestep_changes() -> None:
     theta = (0.2, 0.3, 0.8)
     finals = {
-        dt: roll.BallRoll(roll.SimOptions(timestep=dt)).strike(*theta).ball[-1]
+        dt: roll.RollSim(roll.SimOptions(timestep=dt)).strike(*theta).ball[-1]
         for dt in (0.0005, 0.001, 0.002)
     }
     for dt in (0.0005, 0.002):
@@ -201,7 +201,7 @@ def test_goals_are_sampled_in_the_documented_pixel_region(task: roll.RollGoalTas
         task.instance([np.inf, 10.0])
 
 
-def test_the_goal_region_lies_within_reach_on_the_table(scene: roll.BallRoll) -> None:
+def test_the_goal_region_lies_within_reach_on_the_table(scene: roll.RollSim) -> None:
     corners = np.array(
         [
             [u, v]
@@ -212,7 +212,7 @@ def test_the_goal_region_lies_within_reach_on_the_table(scene: roll.BallRoll) ->
     table = scene.table_plane(scene.camera.unproject(corners, scene.rest_height)[:, :2])
     rel = table - roll.BALL_START
     bearings = np.arctan2(rel[:, 1], rel[:, 0])
-    assert np.all(np.abs(bearings) < roll.SPACE.high[0] - 0.05)
+    assert np.all(np.abs(bearings) < roll.POLICY_SPACE.high[0] - 0.05)
     low, high = scene.playing_surface()
     assert np.all(table > low + 0.2) and np.all(table < high - 0.2)  # away from the cushions
 
@@ -239,7 +239,8 @@ def test_describe_carries_the_task_numbers(task: roll.RollGoalTask) -> None:
     assert numbers(paragraphs[1]) == [
         float(f"{v:.3f}") if i in (2, 3, 5, 6) else v for i, v in enumerate(expected)
     ]
-    bounds = [v for pair in zip(roll.SPACE.low, roll.SPACE.high, strict=True) for v in pair]
+    space = roll.POLICY_SPACE
+    bounds = [v for pair in zip(space.low, space.high, strict=True) for v in pair]
     assert numbers(paragraphs[3]) == pytest.approx(bounds, abs=5e-4)
     with pytest.raises(TaskError):
         task.describe([1000.0, 5.0])

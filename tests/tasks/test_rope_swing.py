@@ -72,7 +72,7 @@ def test_movej_is_a_synchronised_trapezoid():
 
 
 def test_movej_short_move_is_triangular():
-    from icpi.tasks.ur5e import movej_profile
+    from icpi.tasks.arms.ur5e import movej_profile
 
     q0, q1 = np.zeros(6), np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
     t = np.linspace(0.0, 1.0, 10001)
@@ -84,7 +84,7 @@ def test_movej_short_move_is_triangular():
 
 # --- kinematics against UR's published DH ----------------------------------------------------
 
-# UR5e standard DH, written out independently of icpi.tasks.ur5e
+# UR5e standard DH, written out independently of icpi.tasks.arms.ur5e
 _D = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
 _A = [0.0, -0.425, -0.3922, 0.0, 0.0, 0.0]
 _ALPHA = [np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0]

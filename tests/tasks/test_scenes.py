@@ -1,5 +1,5 @@
-"""The task template's files: generated arm models, scene files that open as they are, and
-outcomes that reproduce the shipped datasets bit for bit."""
+"""The task template's files: scene files that open as they are, and outcomes that reproduce
+the shipped datasets bit for bit."""
 
 from __future__ import annotations
 
@@ -11,27 +11,11 @@ import pytest
 
 import icpi.tasks
 from icpi.data import dataset as datasets
-from icpi.tasks import models
 
 SCENES = ["slide.xml", "rope_swing.xml"]
 
 
-def test_regenerating_the_arm_models_gives_the_shipped_files(tmp_path) -> None:
-    assert models.main(["--out", str(tmp_path)]) == 0
-    for name in models.GENERATORS:
-        shipped = resources.files("icpi.tasks").joinpath("models", name).read_text()
-        assert (tmp_path / name).read_text() == shipped, f"models/{name} is stale"
-    assert models.main(["--check"]) == 0
-
-
-def test_check_reports_a_stale_model(tmp_path, capsys) -> None:
-    models.main(["--out", str(tmp_path)])
-    (tmp_path / "panda.xml").write_text("<mujoco/>")
-    assert models.main(["--check", "--out", str(tmp_path)]) == 1
-    assert "panda.xml" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("name", [*SCENES, "models/panda.xml", "models/ur5e.xml"])
+@pytest.mark.parametrize("name", [*SCENES, "arms/panda.xml", "arms/ur5e.xml"])
 def test_every_scene_and_model_file_compiles_as_it_is(name: str) -> None:
     """What MuJoCo's viewer does with the file (`python -m mujoco.viewer --mjcf=FILE`)."""
     with resources.as_file(resources.files("icpi.tasks") / name) as path:

@@ -15,9 +15,9 @@ from icpi.tasks.slide import (
     SLIDE_FRICTION,
     SLIDE_GOAL,
     SLIDE_RADIUS,
-    PuckSlide,
     SimOptions,
     SlideGoalTask,
+    SlideSim,
     SlideTask,
 )
 
@@ -143,7 +143,7 @@ def test_slide_gc_puck_leaves_along_the_approach_angle(slide_gc: SlideGoalTask) 
 @pytest.mark.parametrize(("friction", "speed"), [(0.007, 0.4), (0.012, 0.5), (0.02, 0.7)])
 def test_free_slide_matches_coulomb_friction(friction: float, speed: float) -> None:
     """A puck launched at v with no tool contact stops after v^2 / (2 mu g) (within 1 %)."""
-    scene = PuckSlide(0.035, friction)
+    scene = SlideSim(0.035, friction)
     final, rest_time = scene.free_slide((speed, 0.0))
     travelled = final[0] - PUCK_START[0]
     assert travelled == pytest.approx(speed**2 / (2 * friction * G), rel=0.01)
@@ -196,16 +196,16 @@ def test_bad_explicit_instances_are_refused(slide: SlideTask, slide_gc: SlideGoa
 def test_cached_plans_change_nothing(slide_gc: SlideGoalTask) -> None:
     """Plans (IK + spline) are cached by (start, angle, distance): a rollout that reuses one
     is bit for bit the rollout that computed it."""
-    PuckSlide._plans.clear()
-    PuckSlide._starts.clear()
+    SlideSim._plans.clear()
+    SlideSim._starts.clear()
     inst = slide_gc.sample(6)
     fresh = inst.rollout([0.1, 0.25, 0.9])
-    assert len(PuckSlide._plans) == 1
+    assert len(SlideSim._plans) == 1
     reused = inst.rollout([0.1, 0.25, 0.9])
     other_duration = inst.rollout([0.1, 0.25, 1.4])
-    assert len(PuckSlide._plans) == 1  # the duration is not part of a plan
+    assert len(SlideSim._plans) == 1  # the duration is not part of a plan
     np.testing.assert_array_equal(fresh.states, reused.states)
     assert fresh.info["path_error_m"] == other_duration.info["path_error_m"]
-    PuckSlide._plans.clear()
-    PuckSlide._starts.clear()
+    SlideSim._plans.clear()
+    SlideSim._starts.clear()
     np.testing.assert_array_equal(inst.rollout([0.1, 0.25, 1.4]).states, other_duration.states)

@@ -162,7 +162,7 @@ def build_plans(
     """Build tasks, datasets and methods through the registries.
 
     `methods` None means every registered method. Every method that queries a language model
-    is built once per spec of `models` (each a :class:`~icpi.experiments.models.LazyModel`,
+    is built once per spec of `models` (each a :class:`~icpi.llm.lazy.LazyModel`,
     one per spec shared by all tasks, so a model loads once, on its first query). A dataset
     file is used for the task it was built for; a task without one uses its shipped dataset
     when there is one, else none (a method that needs one then refuses by name). `options`
@@ -174,7 +174,7 @@ def build_plans(
     import icpi.methods as method_registry
     import icpi.tasks as task_registry
     from icpi.data import dataset as data
-    from icpi.experiments.models import LazyModel
+    from icpi.llm.lazy import LazyModel
 
     task_names = list(tasks)
     if not task_names:

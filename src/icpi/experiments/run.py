@@ -6,7 +6,7 @@ the dataset was built from is refused) and K iterations on each (see
 an episode). The paper's "best cost after 20 iterations" is the best cost of iterations 0..K
 with K = 20. Each iteration is appended to ``results.jsonl`` as soon as it is done (format:
 :mod:`icpi.experiments.store`), by this process alone, whatever runs the episodes (an
-executor, :mod:`icpi.experiments.executors`: serially here, in threads, worker processes or
+pool, :mod:`icpi.experiments.pools`: serially here, in threads, worker processes or
 Ray tasks). A bug, an LLM endpoint that is down or Ctrl-C stops the run; nothing written so
 far is lost.
 
@@ -25,23 +25,23 @@ from typing import Any
 
 from icpi.experiments.config import make_config, prepare_folder
 from icpi.experiments.episodes import episode_finished
-from icpi.experiments.executors import (
+from icpi.experiments.plans import RunnerError, TaskPlan, check_request
+from icpi.experiments.pools import (
     MAX_LOSSES,
     Done,
     EpisodeJob,
-    Executor,
     Failed,
     Lost,
+    Pool,
     Record,
-    SerialExecutor,
+    SerialPool,
     plan_source,
     warn_lost,
 )
-from icpi.experiments.plans import RunnerError, TaskPlan, check_request
 from icpi.experiments.progress import BenchmarkProgress
 from icpi.experiments.store import RESULTS_FILE, ResultWriter, StoreError, group_episodes
 
-#: seconds an executor waits for news before the loop checks on its workers again
+#: seconds a pool waits for news before the loop checks on its workers again
 POLL_S = 0.5
 
 
@@ -52,14 +52,14 @@ def run_benchmark(
     iterations: int,
     out: str | Path,
     progress: BenchmarkProgress | None = None,
-    executor: Executor | None = None,
+    pool: Pool | None = None,
 ) -> Path:
     """Run (or resume) every plan's methods on `instances` for `iterations` and record all.
 
     `plans` are the :class:`TaskPlan`s, or a picklable zero-argument callable that builds
     them (e.g. :class:`~icpi.experiments.plans.PlanRequest`; it is called once here and once
-    in every worker of a parallel `executor`). `executor` runs the episodes (default
-    :class:`~icpi.experiments.executors.SerialExecutor`); `progress` is an optional
+    in every worker of a parallel `pool`). `pool` runs the episodes (default
+    :class:`~icpi.experiments.pools.SerialPool`); `progress` is an optional
     :class:`BenchmarkProgress` (rich display). Episodes start in the order task, instance,
     (method, model), so an interrupted run has every method on the same first instances.
     Returns the results.jsonl path.
@@ -69,12 +69,12 @@ def run_benchmark(
     instances = list(instances)
     check_request(built, instances, iterations)
     instances = [int(s) for s in instances]
-    executor = executor if executor is not None else SerialExecutor()
+    pool = pool if pool is not None else SerialPool()
     real = [p.task.name for p in built if not p.task.deterministic]
-    if real and not isinstance(executor, SerialExecutor):
+    if real and not isinstance(pool, SerialPool):
         raise RunnerError(
             f"task {real[0]!r} runs on a real system (one at a time): run it without "
-            f"--workers, --ray or --concurrency (asked for {executor.describe()})"
+            f"--workers, --ray or --concurrency (asked for {pool.describe()})"
         )
     folder = prepare_folder(out, make_config(built, instances, iterations))
     with ResultWriter(folder / RESULTS_FILE) as writer:
@@ -89,7 +89,7 @@ def run_benchmark(
         if progress is not None:
             progress.start(built, instances, iterations, existing)
         pending = [_Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
-        _drive(executor, built, source, pending, writer, progress)
+        _drive(pool, built, source, pending, writer, progress)
     return folder / RESULTS_FILE
 
 
@@ -128,24 +128,24 @@ class _Pending:
 
 
 def _drive(
-    executor: Executor,
+    pool: Pool,
     plans: Sequence[TaskPlan],
     source: Callable[[], Sequence[TaskPlan]],
     pending: list[_Pending],
     writer: ResultWriter,
     progress: BenchmarkProgress | None,
 ) -> None:
-    """Keep the executor's slots busy, write every record it sends, until all are done."""
+    """Keep the pool's slots busy, write every record it sends, until all are done."""
     ids = itertools.count()
     running: dict[int, _Pending] = {}
-    executor.start(plans, source)
+    pool.start(plans, source)
     try:
         while pending or running:
-            while pending and len(running) < executor.slots:
+            while pending and len(running) < pool.slots:
                 job_id = next(ids)
                 running[job_id] = pending.pop(0)
-                executor.submit(job_id, running[job_id].resumable())
-            for event in executor.events(POLL_S):
+                pool.submit(job_id, running[job_id].resumable())
+            for event in pool.events(POLL_S):
                 if isinstance(event, Record):
                     running[event.job_id].received.append(writer.write(event.record))
                     if progress is not None:
@@ -165,6 +165,6 @@ def _drive(
                 elif isinstance(event, Failed):
                     raise event.error
     except BaseException:
-        executor.stop()
+        pool.stop()
         raise
-    executor.close()
+    pool.close()

@@ -8,7 +8,7 @@ A run folder holds
 * ``results.jsonl`` -- one JSON object per executed iteration (fields below), appended,
   flushed and fsynced as soon as the iteration is done, so a killed run loses at most the
   iterations in flight.
-* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.experiments.report`).
+* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`).
 
 Both files are checked on read against the schemas below (:data:`RECORD_SCHEMA`,
 :data:`CONFIG_SCHEMA`, the one place the formats are written down: the tables here are

@@ -21,8 +21,11 @@ from __future__ import annotations
 import os
 
 from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
+from icpi.llm.cache import CACHE_FILE, cache_info, clear_cache, default_cache_dir
+from icpi.llm.lazy import LazyModel
 
 __all__ = [
+    "CACHE_FILE",
     "CONSTRAIN_MODES",
     "DEFAULT_CONSTRAIN",
     "DEFAULT_SPEC",
@@ -30,7 +33,11 @@ __all__ = [
     "CompletionRequest",
     "LLMError",
     "LanguageModel",
+    "LazyModel",
     "SPEC_FORMS",
+    "cache_info",
+    "clear_cache",
+    "default_cache_dir",
     "make_model",
 ]
 

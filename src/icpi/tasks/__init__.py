@@ -62,7 +62,7 @@ register("slide-gc", "icpi.tasks.slide:SlideGoalTask")
 register("rope-swing", "icpi.tasks.rope_swing:RopeSwingTask")
 register("rope-swing-gc", "icpi.tasks.rope_swing:RopeSwingGoalTask")
 register("roll-gc", "icpi.tasks.roll:RollGoalTask")
-register("roll-gc-real", "icpi.tasks.roll_real:RollRealTask")
+register("roll-gc-real", "icpi.tasks.real.roll_real:RollRealTask")
 
 __all__ = [
     "PolicySpace",

@@ -3,13 +3,13 @@
 The paper's fifth task runs on a real MELFA-Assista robot with a block end-effector that
 strikes a cue ball on a billiards table; its state is the ball's *pixel* location in a
 top-down camera. No model of that arm is public, so this simulated twin uses the Franka Panda
-the slide tasks already build from its published kinematics (`icpi.tasks.panda`), with a block
+the slide tasks already build from its published kinematics (`icpi.tasks.arms.panda`), with a block
 tool; the state goes through the same camera-and-pixels path as on the real system: frames
 are rendered offscreen (`icpi.tasks.render`) and the ball is found in them by the tracker that
-also serves a real camera (`icpi.tasks.tracker`). The real system is `roll-gc-real`
-(`icpi.tasks.roll_real`): same policy, cost and tracker, rollouts executed by the user's robot.
+also serves a real camera (`icpi.tasks.real.tracker`). The real system is `roll-gc-real`
+(`icpi.tasks.real.roll_real`): same policy, cost and tracker, rollouts executed by the user's robot.
 
-Scene (MuJoCo 4.0.1, ``roll.xml`` beside this module, the arm ``models/panda_block.xml``).
+Scene (MuJoCo 4.0.1, ``roll.xml`` beside this module, the arm ``arms/panda_block.xml``).
 World z = 0 is the cloth; the Panda's base is at the world origin behind the foot cushion.
 *Table-plane coordinates* (m) are world x-y shifted by the site ``table_origin`` (0.3, 0), x
 pointing away from the robot, as in `slide`. A 9-ft table: playing surface 2.54 x 1.27 m
@@ -50,16 +50,16 @@ horizontal, frictionless (condim 1: face friction would push the spinning ball u
 and overdamped (solref 5 ms, 2: an inelastic push) contact. The tool path is `slide-gc`'s:
 the face centre starts `GC_APPROACH` = 0.1 m behind the ball centre along theta's approach
 angle and moves along it by theta_d in theta_t (the paper's linear interpolation, with
-`slide.path_timing`'s 60 ms corner blends), through IK at `IK_KNOTS` points, a cubic spline
-and the joint servos, as in `slide`. Policy and bounds are `slide-gc`'s (`slide.SPACE`). The
-rollout runs natively until the ball rests (planar speed < `REST_SPEED` after the push) or
-fails after `REST_CAP` s.
+`trajectory.path_timing`'s 60 ms corner blends), through IK at `trajectory.IK_KNOTS` points, a
+cubic spline and the joint servos, as in `slide`. Policy and bounds are `slide-gc`'s
+(`trajectory.POLICY_SPACE`). The rollout runs natively until the ball rests (planar speed <
+`REST_SPEED` after the push) or fails after `REST_CAP` s.
 
 Camera and state. The camera ``top`` hangs 1.5 m above the centre of the playing surface
 (world (1.37, 0, 1.5)), looking straight down, image right = table +x, image up = table +y,
 vertical field of view 55 deg, rendered at `IMAGE_SIZE` = 640 x 360 pixels: the whole playing
 surface is in view (about 235 px per metre; the ball is ~13 px across). Pixels are OpenCV's (u
-right, v down, pixel centres at integers; `icpi.tasks.camera`). The state s_t is the tracked
+right, v down, pixel centres at integers; `icpi.tasks.real.camera`). The state s_t is the tracked
 pixel (u, v) of the ball; s_T is tracked in the frame rendered at rest. By default only that
 frame is rendered and tracked per rollout, with s_0 (the ball at its fixed start) tracked
 once per scene: states = [s_0, s_T]; `SimOptions.track_rate` (Hz) also tracks the trajectory.
@@ -77,7 +77,8 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from icpi.tasks import panda, sim
+from icpi.tasks import sim
+from icpi.tasks.arms import panda
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
     Rollout,
@@ -91,10 +92,16 @@ from icpi.tasks.base import (
     coordinates,
     interactions_paragraph,
 )
-from icpi.tasks.camera import PinholeCamera
+from icpi.tasks.real.camera import PinholeCamera
+from icpi.tasks.real.tracker import BallTracker, TrackingError
 from icpi.tasks.render import Renderer
-from icpi.tasks.slide import SPACE, THETA_0, joint_reference, tracking_error
-from icpi.tasks.tracker import BallTracker, TrackingError
+from icpi.tasks.trajectory import (
+    IK_KNOTS,
+    POLICY_SPACE,
+    THETA_0,
+    joint_reference,
+    tracking_error,
+)
 
 #: the scene (beside this module)
 SCENE = "roll.xml"
@@ -129,8 +136,6 @@ GOAL_HIGH = np.array([400.0, 225.0])
 REST_SPEED = 1e-3
 #: a rollout fails if the ball is not at rest this long after the push, s
 REST_CAP = 20.0
-#: IK solutions along the path parameter s in [0, 1], splined into q(s)
-IK_KNOTS = 41
 #: chunk of simulated time between checks for rest, s
 _CHUNK = 1.0
 
@@ -235,7 +240,7 @@ class StrikeResult:
     cushion_contact: bool  #: whether the ball reached a cushion
 
 
-class BallRoll:
+class RollSim:
     """The compiled roll scene: strikes, free rolls, and the camera that tracks the ball."""
 
     def __init__(self, options: SimOptions = SimOptions()) -> None:
@@ -340,7 +345,7 @@ class BallRoll:
     @cached_property
     def start_pixel(self) -> np.ndarray:
         """s_0: the ball tracked at its start (the same for every rollout), pixels."""
-        spline, _ = self.plan(self.tool_start(0.0), 0.0, SPACE.low[1])
+        spline, _ = self.plan(self.tool_start(0.0), 0.0, POLICY_SPACE.low[1])
         hold = np.concatenate([spline(0.0), np.zeros(7)])
         return self.track(self._initial_state(spline(0.0), hold, (0.0, 0.0)))
 
@@ -430,7 +435,7 @@ class BallRoll:
     def free_roll(self, velocity: tuple[float, float]) -> np.ndarray:
         """Launch the ball from `BALL_START` at planar `velocity` (m/s) without spin, the tool
         held clear behind it; return the full-physics states until it rests."""
-        spline, _ = self.plan(self.tool_start(0.0), 0.0, SPACE.low[1])
+        spline, _ = self.plan(self.tool_start(0.0), 0.0, POLICY_SPACE.low[1])
         hold = np.concatenate([spline(0.0), np.zeros(7)])
         control = np.tile(hold, (int(round(_CHUNK / self.dt)), 1))
         return self._simulate(spline(0.0), control, hold, 0.0, ball_velocity=velocity)
@@ -577,7 +582,7 @@ DESCRIBE_OUTCOME = "the final position of the ball relative to the goal location
 
 def describe(start_pixel: np.ndarray, goal: np.ndarray, width: int, height: int) -> str:
     """The In-Weights text of the roll tasks for a ball starting at `start_pixel`."""
-    lo, hi = SPACE.low, SPACE.high
+    lo, hi = POLICY_SPACE.low, POLICY_SPACE.high
     return "\n\n".join(
         [
             DESCRIBE_SCENE,
@@ -663,7 +668,7 @@ class RollGoalTask(Task):
 
     name = "roll-gc"
     goal_conditioned = True
-    space = SPACE
+    space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
     version = VERSION
@@ -683,12 +688,12 @@ class RollGoalTask(Task):
         if not (np.isfinite(options.track_rate) and options.track_rate >= 0):
             raise TaskError(f"track_rate must be >= 0 Hz, got {options.track_rate!r}")
         self.options = options
-        self._sim: BallRoll | None = None
+        self._sim: RollSim | None = None
 
-    def simulation(self) -> BallRoll:
+    def simulation(self) -> RollSim:
         """The compiled scene, shared by every instance (compiled on first use)."""
         if self._sim is None:
-            self._sim = BallRoll(self.options)
+            self._sim = RollSim(self.options)
         return self._sim
 
     @property

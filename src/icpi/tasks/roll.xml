@@ -13,7 +13,7 @@
     <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
   </visual>
   <asset>
-    <model name="panda" file="models/panda_block.xml"/>
+    <model name="panda" file="arms/panda_block.xml"/>
     <material name="cloth" rgba="0.05 0.42 0.2 1" specular="0" shininess="0"/>
     <material name="cushion" rgba="0.03 0.3 0.14 1" specular="0" shininess="0"/>
     <material name="rail" rgba="0.35 0.2 0.1 1" specular="0.1" shininess="0.1"/>

@@ -1,7 +1,7 @@
 """The rope-swing tasks (paper Sec. 3.1.3-3.1.4), after Chi et al.'s IRP (RSS 2022).
 
-A UR5e (``icpi.tasks.ur5e``) holds a rod along its tool axis; a rope hangs from the rod tip
-(scene ``rope_swing.xml`` beside this module; arm, rod and rope ``models/ur5e.xml``).
+A UR5e (``icpi.tasks.arms.ur5e``) holds a rod along its tool axis; a rope hangs from the rod tip
+(scene ``rope_swing.xml`` beside this module; arm, rod and rope ``arms/ur5e.xml``).
 theta = (speed, elbow offset, wrist-1 offset) is executed as one synchronised move-j with a
 trapezoidal velocity profile from IRP's start pose, then held; the rope tip is logged for 4 s
 at 100 Hz in the world Y-Z plane (the swing plane) as s_t, and the cost is the smallest distance
@@ -50,7 +50,8 @@ from functools import cache
 import mujoco
 import numpy as np
 
-from icpi.tasks import sim, ur5e
+from icpi.tasks import sim
+from icpi.tasks.arms import ur5e
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
     PolicySpace,
@@ -64,7 +65,7 @@ from icpi.tasks.base import (
     interactions_paragraph,
 )
 
-#: the scene (beside this module); the arm, rod and rope are models/ur5e.xml
+#: the scene (beside this module); the arm, rod and rope are arms/ur5e.xml
 SCENE = "rope_swing.xml"
 #: simulated time, s (IRP; the scene's timestep is IRP's 1 ms)
 DURATION = 4.0
@@ -93,7 +94,7 @@ ROPE_DAMPING = 10 * 0.005 / 0.015 * ROPE_LINEAR_DENSITY
 #: rod (IRP's stick): capsule radius m, mass kg
 ROD_RADIUS = 0.01
 ROD_MASS = 0.1
-#: what the UR5e of models/ur5e.xml holds (its header comment)
+#: what the UR5e of arms/ur5e.xml holds (its header comment)
 TOOL_SUMMARY = "IRP's rod with a rope of 25 ball-jointed capsules hanging from its tip"
 
 POLICY_SPACE = PolicySpace(
@@ -112,7 +113,7 @@ ROPE_RANGE = (0.7, 1.3)
 #: widest region where that holds; brute force reaches it for every sampled instance (slow test)
 SWING_GOAL = np.array([-1.5, 0.55])
 #: `rope-swing-gc`'s fixed lengths, m: IRP's stick and a 1 m rope (also the nominal lengths
-#: written into models/ur5e.xml)
+#: written into arms/ur5e.xml)
 GC_ROD_LENGTH = 0.48
 GC_ROPE_LENGTH = 1.0
 
@@ -157,7 +158,7 @@ def _f(x: float) -> str:
 
 def tool_lines(rod_length: float = GC_ROD_LENGTH, rope_length: float = GC_ROPE_LENGTH) -> list[str]:
     """MJCF lines of the rod and the rope hanging from its tip (lengths in m), placed inside
-    the UR5e's flange by `python -m icpi.tasks.models`. The rod lies along the flange axis
+    the UR5e's flange by `python -m icpi.tasks.arms.generate`. The rod lies along the flange axis
     (IRP's stick along the tool axis), held rigidly; the rope is `ROPE_LINKS` capsules joined by
     ball joints, each joint with a site ``node<i>``, the tip a site ``rope_tip``."""
     link = rope_length / ROPE_LINKS

@@ -1,5 +1,5 @@
 <!-- The scene of the `rope-swing` and `rope-swing-gc` tasks (icpi/tasks/rope_swing.py): a UR5e
-     holds a rod, a 25-link rope hangs from the rod's tip (both part of models/ur5e.xml). The
+     holds a rod, a 25-link rope hangs from the rod's tip (both part of arms/ur5e.xml). The
      arm's base is turned +90 deg about z, so the swing is in the world Y-Z plane. View it with
      `python -m mujoco.viewer --mjcf=rope_swing.xml` (the arm then holds its zero pose; a rollout
      starts from IRP's start pose). Per instance, icpi edits through mujoco.MjSpec the rod length
@@ -18,7 +18,7 @@
     <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
   </visual>
   <asset>
-    <model name="ur5e" file="models/ur5e.xml"/>
+    <model name="ur5e" file="arms/ur5e.xml"/>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.92 0.94 0.97"
              rgb2="0.55 0.62 0.72" width="256" height="256"/>
   </asset>

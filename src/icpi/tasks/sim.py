@@ -64,7 +64,7 @@ def clear_warnings(data: mujoco.MjData) -> None:
 def load_scene(filename: str) -> mujoco.MjSpec:
     """The packaged scene `filename` (an MJCF file beside the task modules) as an MjSpec.
 
-    Its arm models (``models/*.xml``) are resolved relative to it, so it also opens as it is in
+    Its arm models (``arms/*.xml``) are resolved relative to it, so it also opens as it is in
     MuJoCo's viewer: ``python -m mujoco.viewer --mjcf=src/icpi/tasks/slide.xml``.
     """
     with resources.as_file(resources.files("icpi.tasks") / filename) as path:

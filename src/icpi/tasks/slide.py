@@ -1,7 +1,7 @@
 """The `slide` and `slide-gc` tasks (paper Sec. 3.1.1-3.1.2): a Panda strikes a puck to a goal.
 
-Scene (MuJoCo 4.0.1, ``slide.xml`` beside this module, the arm ``models/panda.xml``). A Franka
-Panda (`icpi.tasks.panda`) stands on a table, base at the world origin; a cylindrical tool
+Scene (MuJoCo 4.0.1, ``slide.xml`` beside this module, the arm ``arms/panda.xml``). A Franka
+Panda (`icpi.tasks.arms.panda`) stands on a table, base at the world origin; a cylindrical tool
 (radius 0.015 m, 0.35 m long) points down at the table, its tip 4 mm above it. All positions
 below are *table-plane coordinates* (metres): the world x-y plane shifted by the puck body's
 frame, (0.30, 0) m, so x points away from the robot. A puck (a cylinder
@@ -14,14 +14,15 @@ near the stop, which made the outcome 4 % timestep-sensitive) and uses a sphere 
 tool's radius at the puck's mid-plane (`panda.Tool`). implicitfast, 1 ms, elliptic cones.
 
 Policy theta = (angle rad, distance m, duration s) (Sec. 3.1.1): the tool's contact centre
-follows the paper's linear interpolation p(t) = p0 + (t / theta_t) theta_d (cos theta_a,
-sin theta_a) for t in [0, theta_t], then holds; its two velocity steps are softened by a
-`CORNER_BLEND` = 60 ms moving average (`path_timing`: same speed, same distance, bounded
-acceleration; without it the tool whipped into the puck at the stop and the outcome moved 14 %
-when the timestep was doubled). The arm realises the path through IK (`panda.ArmKinematics`)
-at `IK_KNOTS` points of the path parameter s in [0, 1], a cubic spline q(s), and per-joint
-position + velocity servos fed q(t) and qdot(t) = q'(s) ds/dt; the splined path's Cartesian
-error from the line is checked (< 1 mm) on every rollout. Bounds: angle in [-0.464, 0.464] rad
+follows the paper's linear interpolation p(t) = p0 + (t / theta_t) theta_d (cos theta_a, sin
+theta_a) for t in [0, theta_t], then holds; its two velocity steps are softened by a
+`trajectory.CORNER_BLEND` = 60 ms moving average (`trajectory.path_timing`: same speed, same
+distance, bounded acceleration; without it the tool whipped into the puck at the stop and the
+outcome moved 14 % when the timestep was doubled). The arm realises the path through IK
+(`panda.ArmKinematics`) at `trajectory.IK_KNOTS` points of the path parameter s in [0, 1], a
+cubic spline q(s), and per-joint position + velocity servos fed q(t) and qdot(t) = q'(s) ds/dt;
+the splined path's Cartesian error from the line is checked (< 1 mm) on every rollout. Bounds:
+angle in [-0.464, 0.464] rad
 (+-26.6 deg), distance in [0.112, 0.35] m, duration in [0.5, 5.0] s, so the tool speed is
 0.022-0.7 m/s. The tool-puck contact is frictionless (condim 1): tool friction pushed the puck
 vertically and made it hop on the table.
@@ -98,10 +99,10 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from icpi.tasks import panda, sim
+from icpi.tasks import sim
+from icpi.tasks.arms import panda
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
-    PolicySpace,
     Rollout,
     SimulatedInstance,
     SimulationError,
@@ -111,6 +112,13 @@ from icpi.tasks.base import (
     check_seed,
     coordinates,
     interactions_paragraph,
+)
+from icpi.tasks.trajectory import (
+    IK_KNOTS,
+    POLICY_SPACE,
+    THETA_0,
+    joint_reference,
+    tracking_error,
 )
 
 #: the scene (beside this module): the puck's body frame is the table-plane origin
@@ -124,7 +132,7 @@ SLIDE_GOAL = np.array([0.8, 0.0])
 #: tool-puck centre distance at the start of `slide-gc`, m (the same as in `slide`)
 GC_APPROACH = 0.1
 
-#: the Panda's tool (written into models/panda.xml by `python -m icpi.tasks.models`); its
+#: the Panda's tool (written into arms/panda.xml by `python -m icpi.tasks.arms.generate`); its
 #: contact centre is aimed at the puck's mid-plane, so its tip stays 4 mm above the table
 TOOL = panda.Tool(radius=0.015, length=0.35, mass=0.6, contact_offset=0.006)
 
@@ -142,22 +150,9 @@ REST_SPEED = 1e-3
 REST_CAP = 12.0
 #: states are recorded at this rate, Hz
 SAMPLE_RATE = 100.0
-#: IK solutions along the path parameter s in [0, 1], splined into q(s)
-IK_KNOTS = 41
-#: the splined tool path must stay this close to the paper's line, m
-PATH_TOLERANCE = 1e-3
-#: moving-average width that softens the velocity steps of the linear push, s (`path_timing`)
-CORNER_BLEND = 0.06
 #: simulated margin after the push before checking for rest in chunks, s
 _CHUNK = 1.0
 
-SPACE = PolicySpace(
-    names=("angle", "distance", "duration"),
-    units=("rad", "m", "s"),
-    low=np.array([-0.464, 0.112, 0.5]),
-    high=np.array([0.464, 0.35, 5.0]),
-)
-THETA_0 = (SPACE.low + SPACE.high) / 2
 VERSION = (
     "slide-2: mujoco 4.0.1, panda DH arm + spline IK servos, dt 1 ms, planar puck, "
     "tool-puck solref 0.005 4, friction 0.007-0.02 (gc 0.012)"
@@ -190,90 +185,6 @@ def scene_spec(radius: float, friction: float, options: SimOptions = SimOptions(
     return spec
 
 
-def path_timing(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Path parameter s(t) in [0, 1] and ds/dt (1/s) of the push at times t (s).
-
-    The paper's linear interpolation s = t / theta_t (Sec. 3.1.1), with its two velocity steps
-    softened by a moving average over `CORNER_BLEND` s: s(t) = mean of clip(tau / theta_t, 0, 1)
-    over tau in [t - CORNER_BLEND, t]. The tool moves at exactly theta_d / theta_t between the
-    blends, over exactly theta_d, and the acceleration stays bounded (<= 11.7 m/s^2 at the
-    fastest push, inside the Panda's 13 m/s^2 Cartesian limit). An infinite deceleration made
-    the tool tip whip into the puck at the stop, a kick that changed by 14 % when the timestep
-    was doubled.
-    """
-    t = np.asarray(t, dtype=float)
-    tb = CORNER_BLEND
-
-    def integral(x: np.ndarray) -> np.ndarray:
-        # integral of clip(tau / duration, 0, 1) from 0 to x
-        x = np.maximum(x, 0.0)
-        return np.where(x <= duration, x**2 / (2 * duration), x - duration / 2)
-
-    def linear(x: np.ndarray) -> np.ndarray:
-        return np.clip(x / duration, 0.0, 1.0)
-
-    s = (integral(t) - integral(t - tb)) / tb
-    sdot = (linear(t) - linear(t - tb)) / tb
-    return np.clip(s, 0.0, 1.0), sdot
-
-
-@dataclass(frozen=True)
-class JointReference:
-    """What the joint servos follow during a push along a splined tool path (paper Sec.
-    3.1.1): the reference of each step until `n_first`, and the hold after it."""
-
-    #: joint positions aimed at after steps 1 .. n_first, rad
-    q_ref: np.ndarray
-    #: per step [q_ref, qdot_ref] (rad, rad/s), the servos' control
-    control: np.ndarray
-    #: the control once the path has ended: its last posture, at rest
-    hold: np.ndarray
-    #: the push with its stop blend, s, and in steps
-    motion_time: float
-    n_push: int
-    #: the largest joint speed along the path over the Panda's limit (1 = at the limit)
-    max_speed_ratio: float
-
-
-def joint_reference(
-    spline: CubicSpline, path_error: float, angle: float, distance: float, duration: float,
-    dt: float,
-) -> JointReference:  # fmt: skip
-    """The reference of a push that follows `spline` (q(s), s in [0, 1]) with `path_timing`
-    over `duration` s, at timestep `dt` s; refuses a path further than `PATH_TOLERANCE` from
-    its line (the planner could not trace it)."""
-    if path_error > PATH_TOLERANCE:
-        raise SimulationError(
-            f"the splined tool path deviates {path_error * 1e3:.2f} mm from the line "
-            f"(tolerance {PATH_TOLERANCE * 1e3:.1f} mm) for angle {angle} rad, "
-            f"distance {distance} m"
-        )
-    dspline = spline.derivative()
-    motion_time = duration + CORNER_BLEND
-    n_push = int(np.ceil(motion_time / dt))
-    n_first = n_push + int(round(_CHUNK / dt))
-    # the control of step k acts over [k dt, (k+1) dt]: aim at the reference at (k+1) dt
-    t_ref = dt * np.arange(1, n_first + 1)
-    s_ref, sdot_ref = path_timing(t_ref, duration)
-    q_ref = spline(s_ref)
-    qdot_ref = dspline(s_ref) * sdot_ref[:, None]
-    return JointReference(
-        q_ref=q_ref,
-        control=np.hstack([q_ref, qdot_ref]),
-        hold=np.concatenate([spline(1.0), np.zeros(7)]),
-        motion_time=motion_time,
-        n_push=n_push,
-        max_speed_ratio=float(
-            np.max(np.abs(dspline(np.linspace(0, 1, 101))) / duration / panda.QDOT_MAX)
-        ),
-    )
-
-
-def tracking_error(q_actual: np.ndarray, q_ref: np.ndarray) -> float:
-    """max |q - q_ref| (rad) over the push's steps (none: 0)."""
-    return float(np.max(np.abs(q_actual - q_ref[: len(q_actual)]))) if len(q_actual) else 0.0
-
-
 @dataclass
 class PushResult:
     """Raw outcome of one simulated push (table-plane metres, seconds)."""
@@ -293,7 +204,7 @@ class PushResult:
     physics: np.ndarray | None = None
 
 
-class PuckSlide:
+class SlideSim:
     """One compiled slide scene (fixed radius and friction) that executes linear tool pushes."""
 
     def __init__(self, radius: float, friction: float, options: SimOptions = SimOptions()) -> None:
@@ -319,7 +230,7 @@ class PuckSlide:
         return np.array([self.origin[0] + p[0], self.origin[1] + p[1], self.half_height])
 
     #: plans by (table origin, tool height, p0, angle, distance): the IK depends on nothing else
-    #: (every scene compiles the same arm, models/panda.xml), and searches and methods repeat
+    #: (every scene compiles the same arm, arms/panda.xml), and searches and methods repeat
     #: (angle, distance) with other durations; least recently used plans are dropped
     _plans: OrderedDict[tuple[float, ...], tuple[CubicSpline, float]] = OrderedDict()
     #: IK solutions of the first knot from `panda.Q_READY`, by target (world m)
@@ -335,7 +246,7 @@ class PuckSlide:
             angle,
             distance,
         )
-        plans = PuckSlide._plans
+        plans = SlideSim._plans
         if key in plans:
             plans.move_to_end(key)
             return plans[key]
@@ -352,11 +263,11 @@ class PuckSlide:
         # always the same solve, so it is kept
         start = self._world(p0)
         key = tuple(start.tolist())
-        if key not in PuckSlide._starts:
-            PuckSlide._starts[key] = self.kin.solve(start, panda.Q_READY)
-            if len(PuckSlide._starts) > self.PLAN_CACHE_SIZE:
-                PuckSlide._starts.pop(next(iter(PuckSlide._starts)))
-        qs[0] = PuckSlide._starts[key]
+        if key not in SlideSim._starts:
+            SlideSim._starts[key] = self.kin.solve(start, panda.Q_READY)
+            if len(SlideSim._starts) > self.PLAN_CACHE_SIZE:
+                SlideSim._starts.pop(next(iter(SlideSim._starts)))
+        qs[0] = SlideSim._starts[key]
         for i in range(1, IK_KNOTS):
             # warm start: the previous knots' solutions extrapolated linearly along the line
             guess = qs[i - 1] if i == 1 else 2.0 * qs[i - 1] - qs[i - 2]
@@ -440,7 +351,7 @@ class PuckSlide:
     def free_slide(self, velocity: tuple[float, float]) -> tuple[np.ndarray, float]:
         """Launch the puck from `PUCK_START` at planar `velocity` (m/s), tool held clear at
         `TOOL_START`; return its rest position (table-plane m) and the rest time (s)."""
-        spline, _ = self.plan(TOOL_START, 0.0, SPACE.low[1])
+        spline, _ = self.plan(TOOL_START, 0.0, POLICY_SPACE.low[1])
         hold = np.concatenate([spline(0.0), np.zeros(7)])
         control = np.tile(hold, (int(round(_CHUNK / self.dt)), 1))
         full, _ = self._simulate(spline(0.0), control, hold, 0.0, puck_velocity=velocity)
@@ -512,7 +423,7 @@ class SlideInstance(SimulatedInstance):
     """One draw of `slide` or `slide-gc`: hidden parameters, a goal, and (compiled on first use)
     the simulation that executes its rollouts."""
 
-    sim: PuckSlide
+    sim: SlideSim
 
     def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
         requested, clipped, was_clipped = self.task.space.check(theta)
@@ -568,7 +479,7 @@ DESCRIBE_OUTCOME = "the final position of the puck relative to the goal location
 
 def _describe_bounds(angle: str) -> str:
     """The In-Weights bounds paragraph; `angle` names the first term ("angle of motion")."""
-    lo, hi = SPACE.low, SPACE.high
+    lo, hi = POLICY_SPACE.low, POLICY_SPACE.high
     return (
         f"The actions are bounded. The {angle} must lie between {lo[0]:.3f} and {hi[0]:.3f} "
         f"radians. The distance must be between {lo[1]:.3f} and {hi[1]:.3f} meters. The motion "
@@ -579,7 +490,7 @@ def _describe_bounds(angle: str) -> str:
 
 
 class _SlideBase(Task):
-    space = SPACE
+    space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
     version = VERSION
@@ -595,7 +506,7 @@ class _SlideBase(Task):
         """Tool contact centre's start in table-plane m for approach `angle` (rad)."""
         raise NotImplementedError
 
-    def simulation(self, tau: dict[str, float]) -> PuckSlide:
+    def simulation(self, tau: dict[str, float]) -> SlideSim:
         """The compiled scene for hidden parameters `tau` (validated by `instance`)."""
         raise NotImplementedError
 
@@ -619,7 +530,7 @@ class SlideTask(_SlideBase):
 
     ## Policy space
     theta = (angle rad, distance m, duration s) in the box [-0.464, 0.464] x [0.112, 0.35] x
-    [0.5, 5.0] (`SPACE`; the paper's bounds): the tool moves from its start along `angle`
+    [0.5, 5.0] (`POLICY_SPACE`; the paper's bounds): the tool moves from its start along `angle`
     (0 = straight forward, +x) by `distance` in `duration`, on the paper's straight line with
     60 ms corner blends, then holds. A theta outside the box is clipped and recorded
     (`Rollout.clipped`); a non-finite one is refused (TaskError).
@@ -692,8 +603,8 @@ class SlideTask(_SlideBase):
         tau = {"radius": float(radius), "friction": float(friction)}
         return SlideInstance(self, seed, tau, SLIDE_GOAL.copy())
 
-    def simulation(self, tau: dict[str, float]) -> PuckSlide:
-        return PuckSlide(tau["radius"], tau["friction"], self.options)
+    def simulation(self, tau: dict[str, float]) -> SlideSim:
+        return SlideSim(tau["radius"], tau["friction"], self.options)
 
 
 class SlideGoalTask(_SlideBase):
@@ -733,7 +644,7 @@ class SlideGoalTask(_SlideBase):
     def __init__(self, options: SimOptions = SimOptions()) -> None:
         super().__init__(options)
         # radius and friction are fixed: every instance shares one compiled scene
-        self._sim: PuckSlide | None = None
+        self._sim: SlideSim | None = None
 
     def tool_start(self, angle: float) -> np.ndarray:
         # behind the puck along the approach angle, so the tool moves through the puck centre
@@ -775,7 +686,7 @@ class SlideGoalTask(_SlideBase):
         tau = {"goal_x": float(goal[0]), "goal_y": float(goal[1])}
         return SlideInstance(self, seed, tau, goal)
 
-    def simulation(self, tau: dict[str, float]) -> PuckSlide:
+    def simulation(self, tau: dict[str, float]) -> SlideSim:
         if self._sim is None:
-            self._sim = PuckSlide(GC_RADIUS, GC_FRICTION, self.options)
+            self._sim = SlideSim(GC_RADIUS, GC_FRICTION, self.options)
         return self._sim

@@ -13,7 +13,7 @@
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5"/>
   </visual>
   <asset>
-    <model name="panda" file="models/panda.xml"/>
+    <model name="panda" file="arms/panda.xml"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.62 0.52 0.42" rgb2="0.55 0.45 0.35"
              width="512" height="512"/>
     <material name="table" texture="grid" texrepeat="30 30"/>

@@ -14,7 +14,8 @@ from experiment_fakes import FakeLLMMethod, FakeTask, HalfwayMethod
 from report_fakes import PAPER_METHODS, register_specs, run_records
 
 from icpi.experiments import TaskPlan, run_benchmark
-from icpi.experiments.report import (
+from icpi.report.summary import summarise
+from icpi.report.tables import (
     csv_table,
     latex_escape,
     latex_inputs,
@@ -26,7 +27,6 @@ from icpi.experiments.report import (
     table2,
     write_report,
 )
-from icpi.experiments.summary import summarise
 
 TASKS = ("slide", "slide-gc", "rope-swing", "rope-swing-gc")
 

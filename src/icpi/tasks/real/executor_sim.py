@@ -1,14 +1,15 @@
 """An executor that simulates: `roll-gc-real`'s hardware path without hardware.
 
-    icpi improve --task roll-gc-real --executor "python -m icpi.tasks.executor_sim" ...
-    icpi improve --task roll-gc-real --executor "python -m icpi.tasks.executor_sim --video runs/v"
+    icpi improve --task roll-gc-real --executor "python -m icpi.tasks.real.executor_sim" ...
+    icpi improve --task roll-gc-real \
+        --executor "python -m icpi.tasks.real.executor_sim --video runs/v"
 
-It speaks the executor protocol of `icpi.tasks.executor`: it reads one JSON request from stdin,
-executes theta on the simulated twin `roll-gc` (rendering and tracking the ball as that task
-does) and prints ``{"states": [[u, v], ...]}``; with ``--video DIR`` it instead writes the top
-camera's view of the rollout as a lossless video (FFV1 in .avi, ``--fps`` frames per second,
-the rest frame last) into DIR and prints ``{"video": PATH}``, so that icpi tracks the ball in
-the video itself. Logs go to stderr; a request it cannot execute exits with status 2.
+It speaks the executor protocol of `icpi.tasks.real.executor`: it reads one JSON request from
+stdin, executes theta on the simulated twin `roll-gc` (rendering and tracking the ball as that
+task does) and prints ``{"states": [[u, v], ...]}``; with ``--video DIR`` it instead writes the
+top camera's view of the rollout as a lossless video (FFV1 in .avi, ``--fps`` frames per
+second, the rest frame last) into DIR and prints ``{"video": PATH}``, so that icpi tracks the
+ball in the video itself. Logs go to stderr; a request it cannot execute exits with status 2.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ videos of a real camera (`roll-gc-real`, an executor that returns ``{"video": PA
    coverage, which gives sub-pixel accuracy (measured on rendered frames of `roll-gc`: within
    0.25 px of the pinhole projection of the true centre, `tests/tasks/test_tracker.py`).
 
-Pixels follow OpenCV's convention (`icpi.tasks.camera`): u to the right, v down, pixel
+Pixels follow OpenCV's convention (`icpi.tasks.real.camera`): u to the right, v down, pixel
 centres at integer coordinates. Frames are RGB (or BGR with ``bgr=True``) uint8 arrays
 (height x width x 3).
 """

@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 
 from icpi.errors import InputError
 from icpi.experiments.store import to_jsonable
-from icpi.experiments.summary import Run, load_run, model_label, run_models
+from icpi.report.summary import Run, load_run, model_label, run_models
 
 #: (frame times s, frames (H, W, 3) uint8) of `n` key frames of the rollout of `theta` on
 #: `instance`

@@ -18,7 +18,7 @@ from report_fakes import PAPER_METHODS, episode, register_specs, run_records
 
 from icpi.experiments import TaskPlan, run_benchmark
 from icpi.experiments.store import StoreError, read_results
-from icpi.experiments.summary import (
+from icpi.report.summary import (
     UNKNOWN_UNIT,
     display_name,
     load_run,

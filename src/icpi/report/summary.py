@@ -1,7 +1,7 @@
 """What a benchmark run says, as plain data: episodes, cells and the summary of a run.
 
-Both the tables (:mod:`icpi.experiments.report`) and the plots (:mod:`icpi.experiments.plot`,
-:mod:`icpi.experiments.qualitative`) read runs through this module, so neither imports the
+Both the tables (:mod:`icpi.report.tables`) and the plots (:mod:`icpi.report.plot`,
+:mod:`icpi.report.qualitative`) read runs through this module, so neither imports the
 other.
 
 A cell is one method (with its model, for LLM methods) on one task: the final best cost --

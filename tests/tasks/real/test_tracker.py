@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from icpi.errors import InputError
-from icpi.tasks.tracker import BallTracker, TrackingError, track_video
+from icpi.tasks.real.tracker import BallTracker, TrackingError, track_video
 
 CLOTH = (20, 110, 50)  # RGB
 SHIFT = 4  # cv2 drawing with 1/16 pixel precision

@@ -10,13 +10,13 @@ from experiment_fakes import CrashAtMethod, FakeLLMMethod, FakeTask, HalfwayMeth
 
 import icpi.tasks
 from icpi.experiments import TaskPlan, run_benchmark
-from icpi.experiments.qualitative import (
+from icpi.report.qualitative import (
     FigureError,
     episode_records,
     qualitative_figure,
     replay_episode,
 )
-from icpi.experiments.summary import load_run
+from icpi.report.summary import load_run
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -126,7 +126,7 @@ def test_frames_are_rendered_from_the_tasks_recording_at_evenly_spaced_times():
 
     import mujoco
 
-    from icpi.experiments.qualitative import FRAME_SIZE, _task_frames
+    from icpi.report.qualitative import FRAME_SIZE, _task_frames
 
     model = mujoco.MjModel.from_xml_string(BOX)
     data = mujoco.MjData(model)
@@ -153,7 +153,7 @@ def test_frames_are_rendered_from_the_tasks_recording_at_evenly_spaced_times():
 def test_a_task_that_cannot_record_is_refused_with_the_way_out():
     import types
 
-    from icpi.experiments.qualitative import _task_frames
+    from icpi.report.qualitative import _task_frames
 
     instance = types.SimpleNamespace(task=FakeTask())
     with pytest.raises(FigureError, match="--frames 0"):
@@ -163,7 +163,7 @@ def test_a_task_that_cannot_record_is_refused_with_the_way_out():
 def test_key_frames_include_the_moment_the_error_is_measured():
     import types
 
-    from icpi.experiments.qualitative import key_frame_times, outcome_time
+    from icpi.report.qualitative import key_frame_times, outcome_time
 
     times = np.linspace(0.0, 4.0, 401)
     states = np.stack([np.cos(times), np.sin(times)], axis=1)  # a tip passing the goal at 1.3 s

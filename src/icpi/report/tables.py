@@ -3,7 +3,7 @@
 Table 1: rows are methods grouped as the paper groups them (baselines | LLM baselines |
 ICPI, from the method registry's ``group``), columns are tasks with their cost unit, and a
 cell is the final best cost -- the best cost of iterations 0..K -- as "mean (std)" over
-instances at 3 decimals (statistics: :mod:`icpi.experiments.summary`). The lowest mean of a
+instances at 3 decimals (statistics: :mod:`icpi.report.summary`). The lowest mean of a
 column as printed is marked (bold; ``*`` in the terminal), ties included. Below each cell, or
 in a second table, the number of instances n and what else happened: failed episodes, those
 without any result, incomplete ones and LLM fallbacks (proposals whose every model reply was
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from icpi.experiments.summary import (
+from icpi.report.summary import (
     GROUP_TITLES,
     Row,
     Summary,
@@ -462,7 +462,7 @@ def write_report(
 
     Returns the summary, the file paths and notes (warnings) for the user.
     """
-    from icpi.experiments.plot import convergence_plot
+    from icpi.report.plot import convergence_plot
 
     run = load_run(results)
     summary = summarise_run(run)

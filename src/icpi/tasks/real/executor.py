@@ -18,7 +18,7 @@ gets back the tracked states. Two kinds, chosen with ``--executor``:
     * ``{"states": [[u, v], ...]}``: the ball's tracked pixels, the final (rest) one last,
       optionally with ``"times": [t, ...]``: seconds from the strike, one per state; or
     * ``{"video": "PATH"}``: a video of the execution from the top-down camera; icpi tracks the
-      ball in every frame itself (`icpi.tasks.tracker`), the last frame giving the final state.
+      ball in every frame itself (`icpi.tasks.real.tracker`), the last frame giving the final state.
 
     An optional ``"info": {...}`` object is kept with the rollout. The command must exit with
     status 0 within the timeout (``--executor-timeout``, default `DEFAULT_TIMEOUT_S` = 120 s:
@@ -35,7 +35,7 @@ gets back the tracked states. Two kinds, chosen with ``--executor``:
 Both errors are deliberately not :class:`~icpi.errors.SimulationError`: a run records a
 SimulationError as the policy's failed rollout and ends its episode, while a broken executor
 says nothing about the policy. They stop the run instead; a rerun resumes at that rollout.
-`python -m icpi.tasks.executor_sim` is an executor that simulates with `roll-gc`, for trying
+`python -m icpi.tasks.real.executor_sim` is an executor that simulates with `roll-gc`, for trying
 the hardware path without hardware.
 """
 
@@ -59,7 +59,7 @@ from typing import IO, Any
 import numpy as np
 
 from icpi.errors import IcpiError, InputError
-from icpi.tasks.tracker import BallTracker, TrackingError, track_video
+from icpi.tasks.real.tracker import BallTracker, TrackingError, track_video
 
 #: seconds a command executor may take for one rollout (``--executor-timeout``)
 DEFAULT_TIMEOUT_S = 120.0

@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from icpi.experiments.summary import Row, Summary
+from icpi.report.summary import Row, Summary
 
 
 def convergence_curves(

@@ -3,7 +3,7 @@
 The paper's real task: a robot with a block end-effector strikes a cue ball on a billiards
 table; a top-down camera tracks the ball; the state is its pixel location. icpi cannot run the
 authors' robot, so this task hands every rollout to an *executor* that the user names
-(`icpi.tasks.executor`: a command that runs their robot and camera, or ``manual``: the
+(`icpi.tasks.real.executor`: a command that runs their robot and camera, or ``manual``: the
 operator executes theta and types the ball's final pixel). Everything else is `roll-gc`'s:
 the policy space and bounds (`slide-gc`'s), the cost and error in pixels, the tracker (for an
 executor that returns a video), the In-Weights description, the goal region.
@@ -19,19 +19,18 @@ import time
 import numpy as np
 
 from icpi.tasks.base import Rollout, Task, TaskInstance, check_seed
-from icpi.tasks.executor import Executor, ExecutorError, make_executor, request_for
+from icpi.tasks.real.executor import Executor, ExecutorError, make_executor, request_for
+from icpi.tasks.real.tracker import BallTracker
 from icpi.tasks.roll import (
     GOAL_HIGH,
     GOAL_LOW,
     IMAGE_SIZE,
-    SPACE,
-    THETA_0,
     RollGoalTask,
     check_pixel_goal,
     describe,
     finish_rollout,
 )
-from icpi.tasks.tracker import BallTracker
+from icpi.tasks.trajectory import POLICY_SPACE, THETA_0
 
 VERSION = "roll-real-1: executor protocol 1 (JSON theta in; tracked pixels or a video out)"
 
@@ -51,7 +50,7 @@ class RollRealInstance(TaskInstance):
         if executor is None:
             raise ExecutorError(
                 f"task {self.task.name!r} executes its rollouts on your robot: give --executor "
-                "COMMAND (see `icpi.tasks.executor`) or --executor manual"
+                "COMMAND (see `icpi.tasks.real.executor`) or --executor manual"
             )
         space = self.task.space
         request = request_for(self.task.name, space.names, space.units, clipped, self.goal)
@@ -75,7 +74,7 @@ class RollRealTask(Task):
     ## Description
     The user's robot strikes a cue ball on a billiards table; a top-down camera tracks it. Each
     rollout is executed by the attached executor (`attach`, or ``--executor`` on the command
-    line), see `icpi.tasks.executor` for the protocol.
+    line), see `icpi.tasks.real.executor` for the protocol.
 
     ## Policy space
     `roll-gc`'s (`slide-gc`'s): theta = (approach angle rad, distance m, duration s) in
@@ -100,12 +99,12 @@ class RollRealTask(Task):
     `deterministic = False`: runs resume from their records without re-executing them.
 
     ## Version history
-    - roll-real-1: executor protocol 1 (`icpi.tasks.executor`).
+    - roll-real-1: executor protocol 1 (`icpi.tasks.real.executor`).
     """
 
     name = "roll-gc-real"
     goal_conditioned = True
-    space = SPACE
+    space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
     version = VERSION

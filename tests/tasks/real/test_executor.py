@@ -15,7 +15,7 @@ import pytest
 
 import icpi.tasks
 from icpi.errors import InputError
-from icpi.tasks.executor import (
+from icpi.tasks.real.executor import (
     CommandExecutor,
     ExecutorError,
     ManualExecutor,
@@ -23,17 +23,17 @@ from icpi.tasks.executor import (
     make_executor,
     request_for,
 )
-from icpi.tasks.roll import IMAGE_SIZE, SPACE
-from icpi.tasks.roll_real import RollRealTask
+from icpi.tasks.real.roll_real import RollRealTask
+from icpi.tasks.roll import IMAGE_SIZE
+from icpi.tasks.trajectory import POLICY_SPACE
 
-SIM = f"{sys.executable} -m icpi.tasks.executor_sim"
+SIM = f"{sys.executable} -m icpi.tasks.real.executor_sim"
 THETA = np.array([0.1, 0.3, 0.9])
 
 
 def request(goal=(300.0, 170.0)):
-    return request_for(
-        "roll-gc-real", SPACE.names, SPACE.units, THETA, None if goal is None else np.array(goal)
-    )
+    goal = None if goal is None else np.array(goal)
+    return request_for("roll-gc-real", POLICY_SPACE.names, POLICY_SPACE.units, THETA, goal)
 
 
 def script(tmp_path: Path, body: str, name: str = "executor.py") -> str:
@@ -183,7 +183,7 @@ def test_real_task_rolls_out_through_its_executor(twin_final: np.ndarray) -> Non
     assert not task.deterministic and task.cost_unit == "px"
     instance = task.instance([300.0, 170.0])
     rollout = instance.rollout([9.0, 0.3, 0.9])  # clipped before it is sent
-    assert rollout.clipped and rollout.theta[0] == SPACE.high[0]
+    assert rollout.clipped and rollout.theta[0] == POLICY_SPACE.high[0]
     guide = task.instance(None).rollout(THETA)
     np.testing.assert_array_equal(guide.states[-1], twin_final)
     np.testing.assert_array_equal(guide.goal, twin_final)

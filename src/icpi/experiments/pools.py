@@ -1,26 +1,26 @@
 """Where episodes run: in this process, in threads, in worker processes or as Ray tasks.
 
-Episodes are independent, so a benchmark may run several at once. Every executor runs the
+Episodes are independent, so a benchmark may run several at once. Every pool runs the
 same thing, :func:`episode_records` (replay an episode's records, then iterate to its end),
 and streams each finished iteration back to the one process that writes ``results.jsonl``
-(:func:`icpi.experiments.run.run_benchmark`), so the records do not depend on the executor
+(:func:`icpi.experiments.run.run_benchmark`), so the records do not depend on the pool
 (apart from timing fields and the order of lines).
 
-=================================  ==========================================================
-executor                           runs episodes
-=================================  ==========================================================
-:class:`SerialExecutor`            one after the other in this process (the default)
-:class:`ThreadExecutor` (N)        N at once in threads of this process, sharing its tasks,
-                                   datasets and models; for endpoint models, whose queries
-                                   wait on the network (``--concurrency N``). Rollouts are
-                                   serialised by a lock (a task's simulation state is shared)
-:class:`ProcessExecutor` (N)       N at once in N worker processes (``--workers N``), each
-                                   building the plans once (tasks, datasets, the embedded
-                                   model on its first query)
-:class:`RayExecutor`               as Ray tasks on an existing cluster or a local Ray instance
-                                   (``--ray [ADDRESS]``); each Ray worker process builds the
-                                   plans once and keeps them for later episodes
-=================================  ==========================================================
+=========================  ==========================================================
+pool                       runs episodes
+=========================  ==========================================================
+:class:`SerialPool`        one after the other in this process (the default)
+:class:`ThreadPool` (N)    N at once in threads of this process, sharing its tasks,
+                           datasets and models; for endpoint models, whose queries
+                           wait on the network (``--concurrency N``). Rollouts are
+                           serialised by a lock (a task's simulation state is shared)
+:class:`ProcessPool` (N)   N at once in N worker processes (``--workers N``), each
+                           building the plans once (tasks, datasets, the embedded
+                           model on its first query)
+:class:`RayPool`           as Ray tasks on an existing cluster or a local Ray instance
+                           (``--ray [ADDRESS]``); each Ray worker process builds the
+                           plans once and keeps them for later episodes
+=========================  ==========================================================
 
 Workers that die (a killed process, a crashed Ray worker) are reported with a
 :class:`WorkerLostWarning` and their episode is given again, with the iterations already
@@ -29,7 +29,7 @@ worker :data:`MAX_LOSSES` times stops the run. An exception inside an episode (a
 that is down, a bug) stops the run and is raised again in this process, with the worker's
 traceback as its cause. Ctrl-C stops every worker at once; what was written stays written.
 
-A parallel executor needs the plans in a form it can send to its workers: a picklable
+A parallel pool needs the plans in a form it can send to its workers: a picklable
 callable that builds them (e.g. :class:`icpi.experiments.plans.PlanRequest`), or the plans
 themselves when they pickle (built-in tasks and methods do; a language model pickles as its
 spec and is built again in the worker).
@@ -183,13 +183,13 @@ def plan_source(plans: Sequence[TaskPlan] | PlanSource) -> PlanSource:
     return functools.partial(_pickled_plans, list(plans))
 
 
-# ------------------------------------------------------------------------------ executors
+# ------------------------------------------------------------------------------ pools
 
 
-class Executor(ABC):
+class Pool(ABC):
     """Runs episode jobs and reports their iterations as events (see the module docstring)."""
 
-    #: episodes this executor runs at once
+    #: episodes this pool runs at once
     slots: int = 1
 
     @abstractmethod
@@ -217,7 +217,7 @@ class Executor(ABC):
         return type(self).__name__
 
 
-class SerialExecutor(Executor):
+class SerialPool(Pool):
     """Episodes one after the other in this process; exceptions propagate as they are."""
 
     slots = 1
@@ -246,7 +246,7 @@ class SerialExecutor(Executor):
         return "serial"
 
 
-class ThreadExecutor(Executor):
+class ThreadPool(Pool):
     """Up to `threads` episodes at once in threads of this process (``--concurrency``).
 
     The threads share the plans built in this process; every rollout holds one lock, since
@@ -354,7 +354,7 @@ class _Worker:
     ready: bool = False
 
 
-class ProcessExecutor(Executor):
+class ProcessPool(Pool):
     """Up to `processes` episodes at once, one per worker process (``--workers N``).
 
     Workers are started with the ``spawn`` method (a fresh interpreter: nothing of this
@@ -516,7 +516,7 @@ def _ray_episode(token: str, source: PlanSource, job: EpisodeJob) -> Iterator[tu
         yield ("failed", *_portable(exc))
 
 
-class RayExecutor(Executor):
+class RayPool(Pool):
     """Episodes as Ray tasks (``--ray [ADDRESS]``).
 
     `address` None starts a local Ray instance with `cpus` CPUs (default: this machine's) and
@@ -649,8 +649,8 @@ def warn_lost(job: EpisodeJob, reason: str, losses: int) -> None:
     )
 
 
-def executor_for(*, workers: int = 1, concurrency: int = 1, ray: str | None = None) -> Executor:
-    """The executor of the command line's ``--workers N``, ``--concurrency N`` and
+def pool_for(*, workers: int = 1, concurrency: int = 1, ray: str | None = None) -> Pool:
+    """The pool of the command line's ``--workers N``, ``--concurrency N`` and
     ``--ray ADDRESS`` (``local``: a local instance; with ``--workers N``: N CPUs and N
     episodes at once). ``--concurrency`` (threads in this process) goes with neither."""
     for name, value in (("--workers", workers), ("--concurrency", concurrency)):
@@ -664,11 +664,11 @@ def executor_for(*, workers: int = 1, concurrency: int = 1, ray: str | None = No
     if ray is not None:
         address = None if ray.strip() in ("", "local") else ray.strip()
         if address is None:
-            return RayExecutor(slots=workers if workers > 1 else None,
+            return RayPool(slots=workers if workers > 1 else None,
                                cpus=workers if workers > 1 else None)  # fmt: skip
-        return RayExecutor(address, slots=workers if workers > 1 else None)
+        return RayPool(address, slots=workers if workers > 1 else None)
     if workers > 1:
-        return ProcessExecutor(workers)
+        return ProcessPool(workers)
     if concurrency > 1:
-        return ThreadExecutor(concurrency)
-    return SerialExecutor()
+        return ThreadPool(concurrency)
+    return SerialPool()
