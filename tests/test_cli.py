@@ -53,7 +53,7 @@ def test_tasks_lists_bounds_and_units():
     result = invoke("tasks")
     assert result.exit_code == 0, result.output
     assert "fake" in result.output and "x [0, 1] m" in result.output
-    assert "icpi/Fake-v0" in result.output
+    assert "icpi/Fake-v1" in result.output  # gym ids carry the task version (fake-1)
 
 
 def test_benchmark_runs_all_methods_by_default_and_reports(tmp_path):

@@ -364,7 +364,7 @@ def benchmark_command(
             import icpi.tasks
 
             chosen = presets.get(preset)
-            task_names = task_names or chosen.resolve_tasks(icpi.tasks.names())
+            task_names = task_names or chosen.resolve_tasks()
             instances = instances or chosen.instances
             iterations = iterations or chosen.iterations
             method_names = method_names or chosen.resolve_methods()

@@ -21,6 +21,7 @@ class _Analytic(Task):
         high=np.array([1.0, 2.0, 5.0]),
     )
     theta_0 = np.array([0.0, 1.0, 2.75])
+    error_bound = 10.0
 
     def sample(self, seed: int) -> _AnalyticInstance:
         return _AnalyticInstance(self, seed, np.array([0.3, -0.2]))

@@ -337,6 +337,14 @@ def fake_dataset(task: Task, seeds: Sequence[int] = (100, 101)) -> ImprovementDa
     )
 
 
+def register_task(monkeypatch, name: str, factory) -> None:
+    """Register `factory` as task `name` for one test (undone with the monkeypatch)."""
+    import icpi.tasks
+
+    icpi.tasks.names()  # the built-in tasks first, as in any process
+    monkeypatch.setitem(icpi.tasks.registry._REGISTRY, name, icpi.tasks.TaskSpec(name, factory))
+
+
 def install_fake_registries(monkeypatch) -> None:
     """Register the fake task as "fake" and "fake-gc", the fake methods (in a fresh method
     registry holding only them) and a fake model factory."""
@@ -345,8 +353,8 @@ def install_fake_registries(monkeypatch) -> None:
     import icpi.tasks
     from icpi.llm.base import LLMError
 
-    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake", FakeTask)
-    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake-gc", FakeGoalTask)
+    register_task(monkeypatch, "fake", FakeTask)
+    register_task(monkeypatch, "fake-gc", FakeGoalTask)
 
     # a registry of the fake methods only, restored when the test ends
     monkeypatch.setattr(icpi.methods.registry, "_REGISTRY", {})

@@ -3,34 +3,45 @@
 from __future__ import annotations
 
 import pytest
+from experiment_fakes import FakeTask
 from report_fakes import register_specs
 
 import icpi.methods
 import icpi.methods.registry
 from icpi.experiments import presets
 
-SIMULATED = ["slide", "slide-gc", "rope-swing", "rope-swing-gc"]
+SIMULATED = ["slide", "slide-gc", "rope-swing", "rope-swing-gc", "roll-gc"]
 
 
 def test_quickstart_is_small_and_covers_both_slide_tasks():
     quick = presets.get("quickstart")
-    assert quick.resolve_tasks(["slide", "slide-gc", "fake"]) == ["slide", "slide-gc"]
+    assert quick.resolve_tasks() == ["slide", "slide-gc"]
     assert quick.model == "embedded" and quick.method_tag == "quickstart"
     assert quick.instances * quick.iterations <= 50
 
 
-def test_quickstart_refuses_when_a_slide_task_is_missing():
-    with pytest.raises(presets.PresetError, match="slide-gc"):
-        presets.get("quickstart").resolve_tasks(["slide"])
-
-
-def test_paper_runs_every_simulated_task_and_roll_gc_once_registered():
+def test_paper_runs_the_simulated_paper_tasks_in_the_papers_order():
     paper = presets.get("paper")
     assert (paper.instances, paper.iterations) == (100, 20)
-    assert paper.resolve_tasks([*reversed(SIMULATED), "fake"]) == SIMULATED
-    assert paper.resolve_tasks([*SIMULATED, "roll-gc", "roll-gc-real"]) == [*SIMULATED, "roll-gc"]
-    with pytest.raises(presets.PresetError, match="rope-swing-gc"):
-        paper.resolve_tasks(["slide", "slide-gc", "rope-swing"])
+    assert paper.resolve_tasks() == SIMULATED  # not roll-gc-real: it runs on hardware
+
+
+def test_a_task_registered_with_the_tags_joins_the_preset(monkeypatch):
+    import icpi.tasks
+
+    icpi.tasks.names()  # the built-in tasks first
+    spec = icpi.tasks.TaskSpec("mine", FakeTask, frozenset({"paper", "simulated"}))
+    monkeypatch.setitem(icpi.tasks.registry._REGISTRY, "mine", spec)
+    assert presets.get("paper").resolve_tasks() == [*SIMULATED, "mine"]
+    assert presets.get("quickstart").resolve_tasks() == ["slide", "slide-gc"]
+
+
+def test_a_tag_without_tasks_is_refused(monkeypatch):
+    import icpi.tasks
+
+    monkeypatch.setattr(icpi.tasks, "names", lambda *tags: [] if tags else ["slide"])
+    with pytest.raises(presets.PresetError, match="tagged 'quickstart'.*registered: slide"):
+        presets.get("quickstart").resolve_tasks()
 
 
 def test_presets_select_methods_by_registry_tag(monkeypatch):
@@ -52,7 +63,7 @@ def test_a_tag_without_methods_is_refused(monkeypatch):
 def test_ablations_follow_table_2():
     ablations = presets.get("ablations")
     assert (ablations.instances, ablations.iterations) == (100, 20)
-    assert ablations.resolve_tasks(SIMULATED) == SIMULATED
+    assert ablations.resolve_tasks() == SIMULATED
     assert ablations.models == ("embedded",)
 
 

@@ -57,6 +57,7 @@ class LinearTask(Task):
         high=np.array([1.0, 1.0, 2.0]),
     )
     theta_0 = np.zeros(3)
+    error_bound = 10.0  # |M theta - goal| stays within a few units
     state_dim = 2
     version = "1"
 

@@ -1,4 +1,4 @@
-"""The report tests run benchmarks with the fakes of ``tests/experiments`` (experiment_fakes)."""
+"""The report tests use the fakes of ``tests/experiments`` (experiment_fakes, report_fakes)."""
 
 from __future__ import annotations
 

@@ -6,9 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from experiment_fakes import CrashAtMethod, FakeLLMMethod, FakeTask, HalfwayMethod
+from experiment_fakes import CrashAtMethod, FakeLLMMethod, FakeTask, HalfwayMethod, register_task
 
-import icpi.tasks
 from icpi.experiments import TaskPlan, run_benchmark
 from icpi.report.qualitative import (
     FigureError,
@@ -17,13 +16,14 @@ from icpi.report.qualitative import (
     replay_episode,
 )
 from icpi.report.summary import load_run
+from icpi.tasks import Recording, Rollout
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture
 def run_folder(tmp_path, monkeypatch):
-    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake", FakeTask)
+    register_task(monkeypatch, "fake", FakeTask)
     methods = {"halfway": HalfwayMethod(), "crash": CrashAtMethod(at=3), "icpi": FakeLLMMethod()}
     plans = [TaskPlan(task=FakeTask(), methods=methods, models=("m",))]
     run_benchmark(plans, instances=[0, 1], iterations=6, out=tmp_path)
@@ -137,9 +137,13 @@ def test_frames_are_rendered_from_the_tasks_recording_at_evenly_spaced_times():
         state = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, state, spec)
         states.append(state)
-    recording = types.SimpleNamespace(
-        model=model, states=np.array(states), times=np.linspace(0.0, 1.0, 11), camera="overview"
-    )
+    times = np.linspace(0.0, 1.0, 11)
+    path = np.column_stack([np.linspace(-1.0, 1.0, 11), np.zeros(11)])
+    # the error is measured half-way (at 0.5 s), where the middle key frame falls anyway
+    rollout = Rollout(theta=np.zeros(2), requested_theta=np.zeros(2), clipped=False, states=path,
+                      times=times, goal=path[5], error=np.zeros(2), cost=0.0)  # fmt: skip
+    recording = Recording(rollout=rollout, model=model, states=np.array(states), times=times,
+                          camera="overview", rate=10.0)  # fmt: skip
     asked = []
     instance = types.SimpleNamespace(record=lambda theta: asked.append(theta) or recording)
     times, frames = _task_frames(instance, np.array([0.1, 0.2]), 3)
@@ -151,12 +155,10 @@ def test_frames_are_rendered_from_the_tasks_recording_at_evenly_spaced_times():
 
 
 def test_a_task_that_cannot_record_is_refused_with_the_way_out():
-    import types
-
     from icpi.report.qualitative import _task_frames
 
-    instance = types.SimpleNamespace(task=FakeTask())
-    with pytest.raises(FigureError, match="--frames 0"):
+    instance = FakeTask().sample(0)  # `TaskInstance.record` refuses, naming the task
+    with pytest.raises(FigureError, match="'fake' cannot record.*--frames 0"):
         _task_frames(instance, np.zeros(2), 3)
 
 

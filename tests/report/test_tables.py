@@ -10,7 +10,7 @@ import shutil
 import subprocess
 
 import pytest
-from experiment_fakes import FakeLLMMethod, FakeTask, HalfwayMethod
+from experiment_fakes import FakeLLMMethod, FakeTask, HalfwayMethod, register_task
 from report_fakes import PAPER_METHODS, register_specs, run_records
 
 from icpi.experiments import TaskPlan, run_benchmark
@@ -181,9 +181,8 @@ def test_csv_has_every_cell_with_group_unit_and_best(paper):
 
 
 def test_write_report_saves_tables_and_both_plots(tmp_path, monkeypatch):
-    import icpi.tasks
 
-    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake", FakeTask)  # for its unit
+    register_task(monkeypatch, "fake", FakeTask)  # for its unit
     methods = {"icpi": FakeLLMMethod(), "knn-5": HalfwayMethod()}
     plans = [TaskPlan(task=FakeTask(), methods=methods, models=("m",))]
     run_benchmark(plans, instances=[0, 1, 2], iterations=4, out=tmp_path)

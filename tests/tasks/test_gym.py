@@ -12,7 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-from experiment_fakes import FakeTask  # noqa: E402
+from experiment_fakes import FakeTask, register_task  # noqa: E402
 
 import icpi.tasks  # noqa: E402
 from icpi.tasks.gym import ENV_IDS, PolicyImprovementEnv, env_id, register_envs  # noqa: E402
@@ -33,10 +33,26 @@ def checked(env: gymnasium.Env) -> None:
     assert others == []
 
 
-def test_env_ids_follow_the_paper_names():
-    assert env_id("slide") == "icpi/Slide-v0"
-    assert env_id("slide-gc") == "icpi/SlideGC-v0"
-    assert env_id("rope-swing-gc") == "icpi/RopeSwingGC-v0"
+def test_env_ids_follow_the_paper_names_and_the_task_versions():
+    assert env_id("slide") == "icpi/Slide-v2"
+    assert env_id("slide-gc") == "icpi/SlideGC-v2"
+    assert env_id("rope-swing") == "icpi/RopeSwing-v2"
+    assert env_id("rope-swing-gc") == "icpi/RopeSwingGC-v3"
+    assert env_id("roll-gc") == "icpi/RollGC-v1"
+    assert env_id("roll-gc-real") == "icpi/RollGCReal-v1"
+
+
+def test_a_version_without_a_number_is_refused_by_name():
+    class Unversioned(FakeTask):
+        version = "mujoco 4.0.1 and a new puck"
+
+    with pytest.raises(icpi.tasks.TaskError, match="fake.*'mujoco 4.0.1 and a new puck'"):
+        env_id(Unversioned())
+
+
+def test_the_unversioned_ids_of_earlier_releases_point_at_the_current_ones():
+    with pytest.raises(gymnasium.error.DeprecatedEnv, match="icpi/Slide-v2"):
+        gymnasium.make("icpi/Slide-v0")
 
 
 def test_fake_task_env_passes_the_checker():
@@ -85,21 +101,21 @@ def test_clipped_actions_are_recorded():
 
 
 def test_registration_is_idempotent_and_covers_new_tasks(monkeypatch):
-    monkeypatch.setitem(icpi.tasks._REGISTRY, "fake-gc", FakeTask)
+    register_task(monkeypatch, "fake-gc", FakeTask)
     try:
         ids = register_envs()
         assert register_envs() == ids
-        assert ids["fake-gc"] == "icpi/FakeGC-v0"
-        env = gymnasium.make("icpi/FakeGC-v0")
+        assert ids["fake-gc"] == "icpi/FakeGC-v1"
+        env = gymnasium.make("icpi/FakeGC-v1")
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
     finally:
-        gymnasium.registry.pop("icpi/FakeGC-v0", None)
+        gymnasium.registry.pop("icpi/FakeGC-v1", None)
 
 
 def test_slide_tasks_are_registered():
-    assert {"icpi/Slide-v0", "icpi/SlideGC-v0"} <= set(gymnasium.registry)
-    assert ENV_IDS["slide"] == "icpi/Slide-v0" and ENV_IDS["slide-gc"] == "icpi/SlideGC-v0"
+    assert {"icpi/Slide-v2", "icpi/SlideGC-v2"} <= set(gymnasium.registry)
+    assert ENV_IDS["slide"] == "icpi/Slide-v2" and ENV_IDS["slide-gc"] == "icpi/SlideGC-v2"
 
 
 @pytest.mark.parametrize("name", REAL_TASKS)

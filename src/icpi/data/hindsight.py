@@ -153,13 +153,13 @@ def simulated_runs(task: Task) -> tuple[RunGuide, RunAlternative]:
 
     def run_guide(theta: np.ndarray, seed: int) -> Rollout:
         try:
-            instance = task.instance(None, seed=seed)  # type: ignore[attr-defined]
+            instance = task.instance(None, seed=seed)
         except (TaskError, TypeError):
             instance = task.sample(seed)
         return instance.rollout(theta)
 
     def run_alternative(theta: np.ndarray, goal: np.ndarray, seed: int) -> Rollout:
-        return task.instance(goal, seed=seed).rollout(theta)  # type: ignore[attr-defined]
+        return task.instance(goal, seed=seed).rollout(theta)
 
     return run_guide, run_alternative
 
@@ -432,7 +432,7 @@ def build_hindsight(
             "failed_guide_rollouts": failures["guide"],
             "failed_alternative_rollouts": failures["alternative"],
             "guides_outside_goal_region": outside["guide"],
-            "cost_unit": str(getattr(task, "cost_unit", "m")),
+            "cost_unit": str(task.cost_unit),
             "cost": {"median": float(np.median(costs)), "max": float(costs.max())},
             "goal_spread": [float(v) for v in spread],
         },

@@ -26,7 +26,9 @@ from icpi.tasks.base import Task, TaskInstance
 
 class FixedGoalTask(Task):
     """`task` with every instance's goal fixed to `goal` (task units): `sample(seed)` is
-    ``task.instance(goal, seed=seed)``. Everything else is the wrapped task's."""
+    ``task.instance(goal, seed=seed)``. Every other member of the task interface is the wrapped
+    task's; what the wrapped task has beyond it (``image_size``, ``simulation``, ...) is reached
+    through `inner`."""
 
     def __init__(self, task: Task, goal: np.ndarray) -> None:
         if not task.goal_conditioned:
@@ -35,35 +37,36 @@ class FixedGoalTask(Task):
                 "goal-conditioned tasks"
             )
         self.inner = task
-        self.goal = np.asarray(task.instance(goal, seed=0).goal, dtype=float)  # type: ignore[attr-defined]
-        for name in (
-            "name",
-            "goal_conditioned",
-            "space",
-            "theta_0",
-            "state_dim",
-            "version",
-            "cost_unit",
-            "deterministic",
-            "error_bound",
-        ):
-            setattr(self, name, getattr(task, name))
+        self.goal = np.asarray(task.instance(goal, seed=0).goal, dtype=float)
+
+    # the declared interface, forwarded (Task declares every one of these)
+    name = property(lambda self: self.inner.name)
+    goal_conditioned = property(lambda self: self.inner.goal_conditioned)
+    space = property(lambda self: self.inner.space)
+    theta_0 = property(lambda self: self.inner.theta_0)
+    error_bound = property(lambda self: self.inner.error_bound)
+    state_dim = property(lambda self: self.inner.state_dim)
+    version = property(lambda self: self.inner.version)
+    cost_unit = property(lambda self: self.inner.cost_unit)
+    deterministic = property(lambda self: self.inner.deterministic)
+    camera = property(lambda self: self.inner.camera)
+    state_labels = property(lambda self: self.inner.state_labels)
+    dataset_builder = property(lambda self: self.inner.dataset_builder)
+    goal_region = property(lambda self: self.inner.goal_region)
+    hindsight_in_goal_region = property(lambda self: self.inner.hindsight_in_goal_region)
+    tags = property(lambda self: self.inner.tags)
 
     def sample(self, seed: int) -> TaskInstance:
-        return self.inner.instance(self.goal, seed=seed)  # type: ignore[attr-defined]
+        return self.inner.instance(self.goal, seed=seed)
 
     def instance(self, goal: np.ndarray | None, *, seed: int = 0) -> TaskInstance:
-        return self.inner.instance(goal, seed=seed)  # type: ignore[attr-defined]
+        return self.inner.instance(goal, seed=seed)
 
     def describe(self, goal: np.ndarray) -> str:
         return self.inner.describe(goal)
 
-    def __getattr__(self, name: str) -> Any:
-        # what the wrapped task has beyond the Task interface (image_size, simulation, ...)
-        inner = self.__dict__.get("inner")
-        if inner is None:
-            raise AttributeError(name)
-        return getattr(inner, name)
+    def attach(self, spec: str, *, timeout_s: float | None = None) -> Any:
+        return self.inner.attach(spec, timeout_s=timeout_s)
 
 
 def parse_goal(text: str) -> np.ndarray:
@@ -101,7 +104,7 @@ def improve_plan(
         dataset_files=[dataset_file] if dataset_file is not None else [],
     )
     if executor is not None:
-        plan.task.attach(executor, timeout_s=executor_timeout)  # type: ignore[attr-defined]
+        plan.task.attach(executor, timeout_s=executor_timeout)
     if goal is not None:
         # the methods keep the wrapped task (the same space, bounds and description)
         plan.task = FixedGoalTask(plan.task, goal)
@@ -115,7 +118,7 @@ class LiveEpisode:
     def __init__(self, task: Task, stream: IO[str] | None = None) -> None:
         self.task = task
         self.stream = stream
-        self.unit = getattr(task, "cost_unit", "m")
+        self.unit = task.cost_unit
 
     def _say(self, text: str) -> None:
         import sys

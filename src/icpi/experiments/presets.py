@@ -1,17 +1,18 @@
 """Named benchmark settings for `icpi benchmark --preset NAME`.
 
-A preset names tasks, the number of instances N, the iterations K, the methods -- by a tag of
-the method registry (``icpi.methods.names(tag)``), never by a list typed here, so a method
-registered with the tag joins the preset -- and the models of the LLM methods. Any option
+A preset names the tasks and the methods by tags of their registries -- tasks by
+``icpi.tasks.names(*tags)``, methods by ``icpi.methods.names(tag)``, never by a list typed here,
+so a task or method registered with the tags joins the preset --, the number of instances N,
+the iterations K and the models of the LLM methods. Any option
 given beside ``--preset`` overrides the preset's value. Every preset is resumable like any
 benchmark (``icpi benchmark --out DIR`` again continues it), and ``--dry-run`` prints its
 number of rollouts and LLM queries and an estimate of the wall time
 (:mod:`icpi.experiments.estimate`) without running it.
 
 ``paper``
-    Table 1's protocol (paper Sec. 5.1.2): the simulated tasks ``slide``, ``slide-gc``,
-    ``rope-swing``, ``rope-swing-gc`` (and ``roll-gc``, the simulated twin of the paper's real
-    ``roll-gc-real``, once it is registered), N = 100 held-out instances, K = 20, the methods
+    Table 1's protocol (paper Sec. 5.1.2): the tasks tagged "paper" and "simulated" --
+    ``slide``, ``slide-gc``, ``rope-swing``, ``rope-swing-gc`` and ``roll-gc`` (the simulated
+    twin of the paper's real ``roll-gc-real``) --, N = 100 held-out instances, K = 20, the methods
     tagged "paper" (the seven of Table 1), on the embedded model unless ``--model`` names
     others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``).
 ``ablations``
@@ -22,7 +23,8 @@ number of rollouts and LLM queries and an estimate of the wall time
     alone. The paper's models: ``--model openai:gpt-4o --model openai:gpt-3.5-turbo --model
     openai:gpt-4o-mini``.
 ``quickstart``
-    A first look in under 10 minutes on 2 cores from a fresh clone: both slide tasks, N = 3,
+    A first look in under 10 minutes on 2 cores from a fresh clone: the tasks tagged
+    "quickstart" (both slide tasks), N = 3,
     K = 10, the methods tagged "quickstart" -- the four model-free and dataset baselines and
     ICPI on the embedded model, 2 x 3 x 5 x 11 = 330 rollouts and 60 ICPI proposals. The LLM
     baselines (ICSI, In-Weights) are left out: each would add another 60 embedded-model
@@ -33,15 +35,12 @@ number of rollouts and LLM queries and an estimate of the wall time
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 from icpi.errors import InputError
 
-#: the tasks of the paper's tables that every simulated-benchmark preset runs
-PAPER_TASKS = ("slide", "slide-gc", "rope-swing", "rope-swing-gc")
-#: simulated tasks that join those presets once they are registered
-OPTIONAL_TASKS = ("roll-gc",)
+#: the task tags of the paper's tables: the simulated tasks of Table 1 (Sec. 3.1)
+PAPER_TASK_TAGS = ("paper", "simulated")
 
 
 class PresetError(InputError):
@@ -50,36 +49,37 @@ class PresetError(InputError):
 
 @dataclass(frozen=True)
 class Preset:
-    """Tasks, number of instances N, iterations K, a method tag and the models."""
+    """Task tags, number of instances N, iterations K, a method tag and the models."""
 
     name: str
     description: str
-    #: tasks that must be registered
-    tasks: tuple[str, ...]
+    #: the preset runs `icpi.tasks.names(*task_tags)`: the tasks with every one of these tags
+    task_tags: tuple[str, ...]
     instances: int
     iterations: int
     #: the preset runs `icpi.methods.names(method_tag)`
     method_tag: str
     #: model specs of the LLM methods, the first one Table 1's setting
     models: tuple[str, ...] = ("embedded",)
-    #: tasks that join when they are registered
-    optional_tasks: tuple[str, ...] = ()
 
     @property
     def model(self) -> str:
         """The first model (the one a single-model run uses)."""
         return self.models[0]
 
-    def resolve_tasks(self, known: Sequence[str]) -> list[str]:
-        """The preset's tasks among the registered ones `known`; a required task that is
-        missing is refused by name."""
-        missing = [t for t in self.tasks if t not in known]
-        if missing:
+    def resolve_tasks(self) -> list[str]:
+        """The registered tasks tagged with every one of `task_tags`, in registration order
+        (the paper's column order)."""
+        import icpi.tasks
+
+        found = icpi.tasks.names(*self.task_tags)
+        if not found:
+            tags = " and ".join(repr(tag) for tag in self.task_tags)
             raise PresetError(
-                f"preset {self.name!r} needs tasks {', '.join(missing)}, which are not "
-                f"registered; registered tasks: {', '.join(known)}"
+                f"preset {self.name!r} runs the tasks tagged {tags} and no registered task has "
+                f"them; registered: {', '.join(icpi.tasks.names())}"
             )
-        return [*self.tasks, *(t for t in self.optional_tasks if t in known)]
+        return found
 
     def resolve_methods(self) -> list[str]:
         """The registered methods tagged `method_tag`, in table order."""
@@ -99,7 +99,7 @@ PRESETS: dict[str, Preset] = {
         name="quickstart",
         description="both slide tasks, 3 instances, K=10, the methods tagged 'quickstart' "
         "(baselines and ICPI), embedded model (< 10 min on 2 cores)",
-        tasks=("slide", "slide-gc"),
+        task_tags=("quickstart",),
         instances=3,
         iterations=10,
         method_tag="quickstart",
@@ -108,8 +108,7 @@ PRESETS: dict[str, Preset] = {
         name="paper",
         description="Table 1 (paper Sec. 5.1.2): the simulated tasks, 100 instances, K=20, "
         "the methods tagged 'paper'",
-        tasks=PAPER_TASKS,
-        optional_tasks=OPTIONAL_TASKS,
+        task_tags=PAPER_TASK_TAGS,
         instances=100,
         iterations=20,
         method_tag="paper",
@@ -118,8 +117,7 @@ PRESETS: dict[str, Preset] = {
         name="ablations",
         description="Table 2 (paper Sec. 5.2): the simulated tasks, 100 instances, K=20, "
         "the methods tagged 'ablation', on every --model given (default: embedded)",
-        tasks=PAPER_TASKS,
-        optional_tasks=OPTIONAL_TASKS,
+        task_tags=PAPER_TASK_TAGS,
         instances=100,
         iterations=20,
         method_tag="ablation",

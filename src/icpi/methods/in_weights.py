@@ -81,8 +81,8 @@ def build_in_weights_prompt(task: Task, history: Sequence[Rollout]) -> str:
 
 def has_description(task: Task) -> bool:
     """Whether the task overrides `Task.describe` (a task without one cannot be described)."""
-    own = getattr(type(task), "describe", None)
-    return callable(own) and own is not getattr(Task, "describe", None)
+    own = type(task).describe
+    return callable(own) and own is not Task.describe
 
 
 class InWeights(Method):

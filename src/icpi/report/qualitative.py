@@ -126,7 +126,7 @@ def replay_episode(
     records: Sequence[Mapping[str, Any]], task: Any, method: str, model: str | None
 ) -> Replayed:
     """Re-execute every recorded iteration; each result must equal its record exactly."""
-    if not getattr(task, "deterministic", True):
+    if not task.deterministic:
         raise FigureError(
             f"task {task.name!r} is a real system (not deterministic): its rollouts cannot be "
             "re-executed for the figure"
@@ -189,21 +189,12 @@ def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, 
     from icpi.tasks import TaskError
     from icpi.tasks.render import Renderer
 
-    record = getattr(instance, "record", None)
-    if record is None:
-        raise FigureError(
-            f"task {instance.task.name!r} cannot record a rollout for rendering in this "
-            "install; draw the figure without frames (--frames 0)"
-        )
     try:
-        recording = record(theta)
+        recording = instance.record(theta)
     except TaskError as exc:  # e.g. a real system: `TaskInstance.record` refuses by name
         raise FigureError(f"{exc}; draw the figure without frames (--frames 0)") from exc
     times = np.asarray(recording.times, dtype=float)
-    if getattr(recording, "rollout", None) is not None:
-        keys = key_frame_times(recording.rollout, n)
-    else:
-        keys = np.linspace(times[0], times[-1], n)
+    keys = key_frame_times(recording.rollout, n)
     picks = np.unique([int(np.argmin(np.abs(times - t))) for t in keys])
     width, height = FRAME_SIZE
     with Renderer(recording.model, width=width, height=height) as renderer:
@@ -219,8 +210,7 @@ def _theta_text(theta: np.ndarray) -> str:
 
 def _state_labels(task: Any) -> tuple[str, str]:
     """Axis names of the state plane: the task's `state_labels` when it declares them."""
-    labels = getattr(task, "state_labels", None)
-    unit = getattr(task, "cost_unit", "m")
+    labels, unit = task.state_labels, task.cost_unit
     if labels is not None and len(labels) == 2:
         return f"{labels[0]} [{unit}]", f"{labels[1]} [{unit}]"
     return f"s_t, first coordinate [{unit}]", f"s_t, second coordinate [{unit}]"
@@ -238,7 +228,7 @@ def draw(
     state panels alone)."""
     path = Path(path)
     task, its = replayed.task, replayed.iterations
-    unit = getattr(task, "cost_unit", "m")
+    unit = task.cost_unit
     best, first = replayed.best, replayed.first
     rendered: list[tuple[str, np.ndarray, list[np.ndarray], float]] = []
     if frames is not None:

@@ -340,7 +340,8 @@ def run_models(records: Sequence[Mapping[str, Any]], config: Mapping[str, Any] |
 
 def cost_units(tasks: Iterable[str], config: Mapping[str, Any] | None = None) -> dict[str, str]:
     """Cost unit of each task: config.json's ``cost_units``, else the registered task's
-    ``cost_unit`` ("m" for a task that declares none), else `UNKNOWN_UNIT`."""
+    ``cost_unit`` (`Task.cost_unit`: "m" unless the task declares another), else
+    `UNKNOWN_UNIT`."""
     import icpi.tasks
 
     recorded = (config or {}).get("cost_units")
@@ -350,7 +351,7 @@ def cost_units(tasks: Iterable[str], config: Mapping[str, Any] | None = None) ->
         if isinstance(recorded.get(task), str):
             units[task] = recorded[task]
         elif task in icpi.tasks.names():
-            units[task] = str(getattr(icpi.tasks.make(task), "cost_unit", "m"))
+            units[task] = str(icpi.tasks.make(task).cost_unit)
         else:
             units[task] = UNKNOWN_UNIT
     return units

@@ -5,12 +5,16 @@
 >>> instance = task.sample(seed=0)
 >>> result = instance.rollout(task.theta_0)
 >>> result.cost, result.error
+
+The task interface is `Task` / `TaskInstance` (:mod:`icpi.tasks.base`); tasks are registered
+beside their code and listed by :mod:`icpi.tasks.registry`. Modules: ``slide``, ``rope_swing``,
+``roll`` (the simulated tasks, each with its scene file), ``trajectory`` (the strike path of
+the arm tasks), ``sim`` (compiling and stepping scenes), ``render`` and ``video`` (offscreen
+rendering), ``gym`` (Gymnasium environments), ``arms/`` (the generated robot arms) and
+``real/`` (the real system, its executors, the camera model and the ball tracker).
 """
 
 from __future__ import annotations
-
-import importlib
-from collections.abc import Callable
 
 from icpi.tasks import render as _render
 
@@ -27,42 +31,8 @@ from icpi.tasks.base import (  # noqa: E402
     TaskError,
     TaskInstance,
 )
-
-#: name -> factory, or "module:attribute" of a factory imported on first use (so importing
-#: icpi.tasks does not build any MuJoCo model)
-_REGISTRY: dict[str, Callable[[], Task] | str] = {}
-
-
-def register(name: str, factory: Callable[[], Task] | str) -> None:
-    """Make `factory` (a callable or "module:attribute") available as `make(name)`."""
-    if name in _REGISTRY:
-        raise ValueError(f"task {name!r} is already registered")
-    _REGISTRY[name] = factory
-
-
-def names() -> list[str]:
-    """Names of the registered tasks, sorted."""
-    return sorted(_REGISTRY)
-
-
-def make(name: str) -> Task:
-    """Build the task registered under `name`; an unknown name lists the known ones."""
-    try:
-        factory = _REGISTRY[name]
-    except KeyError:
-        raise TaskError(f"unknown task {name!r}; known tasks: {', '.join(names())}") from None
-    if isinstance(factory, str):
-        module, _, attribute = factory.partition(":")
-        factory = getattr(importlib.import_module(module), attribute)
-    return factory()
-
-
-register("slide", "icpi.tasks.slide:SlideTask")
-register("slide-gc", "icpi.tasks.slide:SlideGoalTask")
-register("rope-swing", "icpi.tasks.rope_swing:RopeSwingTask")
-register("rope-swing-gc", "icpi.tasks.rope_swing:RopeSwingGoalTask")
-register("roll-gc", "icpi.tasks.roll:RollGoalTask")
-register("roll-gc-real", "icpi.tasks.real.roll_real:RollRealTask")
+from icpi.tasks.registry import TaskSpec, env_id, make, names, register, spec  # noqa: E402
+from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
     "PolicySpace",
@@ -72,7 +42,12 @@ __all__ = [
     "Task",
     "TaskError",
     "TaskInstance",
+    "TaskSpec",
+    "env_id",
     "make",
     "names",
+    "output_format",
     "register",
+    "render_rollout",
+    "spec",
 ]

@@ -185,31 +185,81 @@ class SimulatedInstance(TaskInstance):
 
 
 class Task(ABC):
-    """A family of task instances sharing a policy space, a cost and an error encoding."""
+    """A family of task instances sharing a policy space, a cost and an error encoding.
 
-    #: registry name, e.g. "slide"
-    name: str
-    #: True when tau includes the goal tau_g (the "-gc" variants)
-    goal_conditioned: bool
-    #: the policy space of theta
-    space: PolicySpace
-    #: the policy every method starts from (paper Sec. 5.1.2: same start for fair comparison)
-    theta_0: np.ndarray
+    This is the whole interface that datasets, methods, the runner, the report and the command
+    line use: nothing else is read from a task. Required (no default: a subclass that leaves one
+    out cannot be instantiated): `name`, `goal_conditioned`, `space`, `theta_0`, `error_bound`
+    and `sample`. Optional: the attributes and methods below with a default, each saying what it
+    enables (DEVELOPERS.md, "Writing a task").
+    """
+
+    # ------------------------------------------------------------------------- required
+
+    @property
+    @abstractmethod
+    def name(self) -> str:
+        """Registry name, e.g. "slide" (records, config.json, datasets, the command line)."""
+
+    @property
+    @abstractmethod
+    def goal_conditioned(self) -> bool:
+        """True when tau includes the goal tau_g (the "-gc" variants): `instance(goal)` then
+        builds an instance for any goal (``icpi improve --goal``, hindsight datasets)."""
+
+    @property
+    @abstractmethod
+    def space(self) -> PolicySpace:
+        """The policy space of theta: bounds, names and units."""
+
+    @property
+    @abstractmethod
+    def theta_0(self) -> np.ndarray:
+        """The policy every method starts from (paper Sec. 5.1.2: same start for fair
+        comparison)."""
+
+    @property
+    @abstractmethod
+    def error_bound(self) -> float:
+        """Bound on |e| per axis, in `cost_unit` (the Gymnasium observation box), chosen so that
+        every error the task's rollouts can produce lies inside."""
+
+    @abstractmethod
+    def sample(self, seed: int) -> TaskInstance:
+        """Draw the hidden task parameters deterministically from `seed` (a non-negative int)."""
+
+    # ----------------------------------------------------- optional, with their defaults
+
     #: dimension of the state s_t and of the error e
     state_dim: int = 2
-    #: a short description of the physics version: datasets built with another version are refused
+    #: the physics version, starting with a word that ends in its number ("slide-2: ..."):
+    #: datasets built with another version are refused, and the Gymnasium id carries the number
     version: str = "1"
-    #: bound on |e| per axis, in `cost_unit` (the Gymnasium observation box); every task declares
-    #: it, chosen so that every error its rollouts can produce lies inside
-    error_bound: float
-    #: unit of the cost and of each error component ("m"; a camera-based task "px")
+    #: unit of the cost and of each error component ("m"; a camera-based task "px"): tables,
+    #: plots, the live display and the datasets' metadata name it
     cost_unit: str = "m"
     #: True when the same theta on the same instance always gives the same rollout (simulation);
     #: False for a real system, whose recorded outcomes are taken as they are on resume and
-    #: never executed again
+    #: never executed again, and which needs an executor (`attach`)
     deterministic: bool = True
-    #: the scene camera that rendering uses by default (`TaskInstance.record`)
+    #: the scene camera that rendering uses by default (`TaskInstance.record`, ``icpi render``,
+    #: the qualitative figure)
     camera: str = "overview"
+    #: names of the two state coordinates (s_t), for the qualitative figure's axes; None: the
+    #: figure says "first / second coordinate"
+    state_labels: tuple[str, str] | None = None
+    #: how ``icpi dataset build`` builds the task's dataset by default: "brute-force" (theta*
+    #: searched per training instance, `icpi.data.build`) or "hindsight" (paper Sec. 4.4,
+    #: `icpi.data.hindsight`; a goal-conditioned task whose `instance(None)` has no goal)
+    dataset_builder: str = "brute-force"
+    #: the box goals are drawn from, (lowest corner, highest corner) in task units; enables
+    #: ``--in-goal-region`` (hindsight guides kept to it). None: the task declares none
+    goal_region: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    #: whether ``icpi dataset build`` keeps hindsight guides to `goal_region` by default
+    hindsight_in_goal_region: bool = False
+    #: registry tags that presets select by: "simulated" or "real", "goal-conditioned",
+    #: "paper" (a task of the paper's Table 1, Sec. 3.1), "quickstart" (the quickstart preset)
+    tags: tuple[str, ...] = ()
 
     @property
     def theta_min(self) -> np.ndarray:
@@ -227,21 +277,31 @@ class Task(ABC):
     def param_units(self) -> tuple[str, ...]:
         return self.space.units
 
-    @abstractmethod
-    def sample(self, seed: int) -> TaskInstance:
-        """Draw the hidden task parameters deterministically from `seed` (a non-negative int)."""
+    def instance(self, *args: Any, seed: int = 0, **kwargs: Any) -> TaskInstance:
+        """An instance with explicit hidden parameters instead of sampled ones: sweeps, and for
+        a goal-conditioned task ``instance(goal, seed=...)`` (``icpi improve --goal``,
+        hindsight relabelling; ``instance(None)`` is an instance without a goal, whose rollout's
+        goal is its own outcome, where the task supports it). A task without it refuses,
+        naming itself."""
+        raise TaskError(f"task {self.name!r} builds no instance from explicit parameters")
 
     def describe(self, goal: np.ndarray) -> str:
         """The In-Weights task text (paper appendix, "In-Weights Reasoning") for goal `goal`.
 
         Everything from the scene paragraph through the paragraph explaining what each
         interaction line holds, paragraphs separated by one blank line, written from the task
-        module's own constants so that no number can drift from the simulation. A task without
-        a description refuses, naming itself.
+        module's own constants so that no number can drift from the simulation. Enables the
+        In-Weights baseline. A task without a description refuses, naming itself.
         """
         raise TaskError(
             f"task {self.name!r} has no In-Weights description (Task.describe is not implemented)"
         )
+
+    def attach(self, spec: str, *, timeout_s: float | None = None) -> Any:
+        """Attach the executor named by `spec` ("manual" or a command line, ``--executor``) that
+        runs this real system's rollouts (`deterministic` False); returns it. A simulated task
+        refuses, naming itself."""
+        raise TaskError(f"task {self.name!r} cannot take an executor")
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"

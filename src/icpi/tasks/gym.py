@@ -1,7 +1,7 @@
 """Gymnasium environments over icpi tasks: one-step episodes, one task instance each.
 
     >>> import gymnasium, icpi.tasks.gym
-    >>> env = gymnasium.make("icpi/Slide-v0")
+    >>> env = gymnasium.make("icpi/Slide-v2")
     >>> obs, info = env.reset(seed=0)        # samples tau, executes theta_0, obs = its error
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
@@ -24,10 +24,27 @@
   ``instance_seed``, ``tau`` and ``observation_clipped``. A rollout that raises
   :class:`~icpi.tasks.SimulationError` propagates it.
 
-Environment ids are ``icpi/<CamelName>-v0`` with "gc" upper-cased (``slide`` ->
-``icpi/Slide-v0``, ``slide-gc`` -> ``icpi/SlideGC-v0``), registered for every registered
-task when this module is imported; :func:`register_envs` may be called again after more
-tasks are registered (it skips ids already registered).
+Environment ids are ``icpi/<CamelName>-v<N>`` with "gc" upper-cased and N the task's version
+number (`icpi.tasks.env_id`), so an id changes when the task's physics does:
+
+==================  ===========================  ==================
+task                version                      Gymnasium id
+==================  ===========================  ==================
+``slide``           slide-2                      ``icpi/Slide-v2``
+``slide-gc``        slide-2                      ``icpi/SlideGC-v2``
+``rope-swing``      rope-2                       ``icpi/RopeSwing-v2``
+``rope-swing-gc``   rope-3                       ``icpi/RopeSwingGC-v3``
+``roll-gc``         roll-1                       ``icpi/RollGC-v1``
+``roll-gc-real``    roll-real-1                  ``icpi/RollGCReal-v1``
+==================  ===========================  ==================
+
+(``icpi tasks`` prints the current ids.) The ids of earlier releases, all ``-v0``, are not
+registered: ``gymnasium.make("icpi/Slide-v0")`` raises Gymnasium's own ``DeprecatedEnv``,
+"Environment version v0 for `icpi/Slide` is deprecated. Please use `icpi/Slide-v2`
+instead." (Gymnasium has no alias that would keep an old id running the new physics
+silently, and it should not.) Every registered task gets its id when this module is
+imported; :func:`register_envs` may be called again after more tasks are registered (it
+skips ids already registered).
 """
 
 from __future__ import annotations
@@ -41,14 +58,7 @@ from gymnasium import spaces
 
 import icpi.tasks as task_registry
 from icpi.tasks.base import Rollout, Task
-
-ENV_VERSION = 0
-
-
-def env_id(task_name: str) -> str:
-    """The Gymnasium id of a task: "slide-gc" -> "icpi/SlideGC-v0"."""
-    parts = [p.upper() if p == "gc" else p[:1].upper() + p[1:] for p in task_name.split("-")]
-    return f"icpi/{''.join(parts)}-v{ENV_VERSION}"
+from icpi.tasks.registry import env_id
 
 
 def rollout_info(rollout: Rollout) -> dict[str, Any]:

@@ -668,6 +668,7 @@ class RollGoalTask(Task):
 
     name = "roll-gc"
     goal_conditioned = True
+    tags = ("simulated", "goal-conditioned", "paper")
     space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
@@ -714,3 +715,7 @@ class RollGoalTask(Task):
         """An instance with an explicit goal pixel (u, v), or None (a hindsight guide)."""
         checked = None if goal is None else check_pixel_goal(goal, self.image_size)
         return RollInstance(self, seed, checked)
+
+
+#: the tasks of this module, registered by `icpi.tasks.registry` (names and tags: class attributes)
+TASKS = (RollGoalTask,)

@@ -44,6 +44,7 @@ Hidden parameters and goals: `rope-swing` draws rod and rope lengths uniformly f
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from dataclasses import dataclass
 from functools import cache
 
@@ -407,9 +408,9 @@ class _RopeSwingBase(Task):
     error_bound = 6.0
     version = VERSION
 
+    @abstractmethod
     def simulation(self, tau: dict[str, float]) -> RopeSwingSim:
         """The compiled scene for hidden parameters `tau` (validated by `instance`)."""
-        raise NotImplementedError
 
     def describe(self, goal: np.ndarray) -> str:
         """In-Weights text for goal `goal` ((Y, Z) m in the swing plane), as specific as the
@@ -494,6 +495,7 @@ class RopeSwingTask(_RopeSwingBase):
 
     name = "rope-swing"
     goal_conditioned = False
+    tags = ("simulated", "paper")
 
     def sample(self, seed: int) -> RopeSwingInstance:
         seed = check_seed(seed)
@@ -540,6 +542,7 @@ class RopeSwingGoalTask(_RopeSwingBase):
 
     name = "rope-swing-gc"
     goal_conditioned = True
+    tags = ("simulated", "goal-conditioned", "paper")
     version = GC_VERSION
 
     def __init__(self) -> None:
@@ -567,6 +570,10 @@ class RopeSwingGoalTask(_RopeSwingBase):
         if self._sim is None:
             self._sim = RopeSwingSim(GC_ROD_LENGTH, GC_ROPE_LENGTH)
         return self._sim
+
+
+#: the tasks of this module, registered by `icpi.tasks.registry` (names and tags: class attributes)
+TASKS = (RopeSwingTask, RopeSwingGoalTask)
 
 
 def sweep_thetas(n_speed: int, n_offset: int) -> np.ndarray:

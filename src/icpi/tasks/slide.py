@@ -92,6 +92,7 @@ them (by 1.47x at 0.7 m/s, reported as `info["max_joint_speed_ratio"]`).
 from __future__ import annotations
 
 import time
+from abc import abstractmethod
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -502,13 +503,13 @@ class _SlideBase(Task):
     def __init__(self, options: SimOptions = SimOptions()) -> None:
         self.options = options
 
+    @abstractmethod
     def tool_start(self, angle: float) -> np.ndarray:
         """Tool contact centre's start in table-plane m for approach `angle` (rad)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def simulation(self, tau: dict[str, float]) -> SlideSim:
         """The compiled scene for hidden parameters `tau` (validated by `instance`)."""
-        raise NotImplementedError
 
 
 def _check_puck(radius: float, friction: float) -> None:
@@ -565,6 +566,7 @@ class SlideTask(_SlideBase):
 
     name = "slide"
     goal_conditioned = False
+    tags = ("simulated", "paper", "quickstart")
 
     def tool_start(self, angle: float) -> np.ndarray:
         return TOOL_START.copy()
@@ -640,6 +642,7 @@ class SlideGoalTask(_SlideBase):
 
     name = "slide-gc"
     goal_conditioned = True
+    tags = ("simulated", "goal-conditioned", "paper", "quickstart")
 
     def __init__(self, options: SimOptions = SimOptions()) -> None:
         super().__init__(options)
@@ -690,3 +693,7 @@ class SlideGoalTask(_SlideBase):
         if self._sim is None:
             self._sim = SlideSim(GC_RADIUS, GC_FRICTION, self.options)
         return self._sim
+
+
+#: the tasks of this module, registered by `icpi.tasks.registry` (names and tags: class attributes)
+TASKS = (SlideTask, SlideGoalTask)

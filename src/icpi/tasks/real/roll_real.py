@@ -104,6 +104,7 @@ class RollRealTask(Task):
 
     name = "roll-gc-real"
     goal_conditioned = True
+    tags = ("real", "goal-conditioned", "paper")
     space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
@@ -122,10 +123,14 @@ class RollRealTask(Task):
         start_pixel: np.ndarray | None = None,
     ) -> None:
         self.image_size = (int(image_size[0]), int(image_size[1]))
-        self.error_bound = float(max(self.image_size))
         self.fixed_goal = None if goal is None else check_pixel_goal(goal, self.image_size)
         self._start_pixel = None if start_pixel is None else np.asarray(start_pixel, float)
         self.executor = executor
+
+    @property
+    def error_bound(self) -> float:
+        """Pixels: no error can exceed the image."""
+        return float(max(self.image_size))
 
     def attach(
         self, spec: str, *, timeout_s: float | None = None, tracker: BallTracker | None = None
@@ -161,3 +166,7 @@ class RollRealTask(Task):
         """An instance with an explicit goal pixel (u, v), or None (a hindsight guide)."""
         checked = None if goal is None else check_pixel_goal(goal, self.image_size)
         return RollRealInstance(self, check_seed(seed), checked)
+
+
+#: the tasks of this module, registered by `icpi.tasks.registry` (names and tags: class attributes)
+TASKS = (RollRealTask,)
