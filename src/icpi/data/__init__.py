@@ -1,5 +1,6 @@
 """Policy-improvement datasets (paper Sec. 4.4): build, save, load."""
 
+from icpi.data.build import build_dataset
 from icpi.data.dataset import (
     FORMAT_VERSION,
     DatasetError,
@@ -8,11 +9,15 @@ from icpi.data.dataset import (
     load_for,
     shipped_path,
 )
+from icpi.data.hindsight import HindsightSettings, build_hindsight
 
 __all__ = [
     "FORMAT_VERSION",
     "DatasetError",
+    "HindsightSettings",
     "ImprovementDataset",
+    "build_dataset",
+    "build_hindsight",
     "load",
     "load_for",
     "shipped_path",

@@ -179,6 +179,26 @@ class ImprovementDataset:
     def training_seeds(self) -> set[int]:
         return {int(s) for s in np.unique(self.instance_seed)}
 
+    def summary(self) -> list[tuple[str, str]]:
+        """What the dataset holds, as (label, value) rows (``icpi dataset show``): task and
+        version, size, training seeds, the ranges of theta, delta theta and error, the cost
+        and every entry of `meta` (nested keys joined by dots)."""
+        seeds = sorted(self.training_seeds)
+        rows = [
+            ("task", f"{self.task} (version {self.task_version})"),
+            ("examples", str(len(self))),
+            ("training instances", f"{len(seeds)} (seeds {seeds[0]}..{seeds[-1]})"),
+        ]
+        for label, values in (("theta", self.theta), ("delta theta", self.delta),
+                              ("error", self.error)):  # fmt: skip
+            lo, hi = np.min(values, axis=0), np.max(values, axis=0)
+            ranges = ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in zip(lo, hi, strict=True))
+            rows.append((f"{label} range", ranges))
+        rows.append(("cost", f"min {self.cost.min():.4f}, median {np.median(self.cost):.4f}, "
+                             f"max {self.cost.max():.4f}"))  # fmt: skip
+        rows.append(("format", f"version {FORMAT_VERSION}, content sha256 verified"))
+        return rows + [(key, str(value)) for key, value in _flat_items(self.meta)]
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The file's arrays (without the header), as `save` writes them."""
         lengths = [len(s) for s in self.states]
@@ -207,6 +227,17 @@ class ImprovementDataset:
             np.savez_compressed(fh, header=np.array(_canonical(header)), **arrays)
         tmp.replace(path)
         return path
+
+
+def _flat_items(mapping: dict, prefix: str = "") -> list[tuple[str, object]]:
+    """("settings.search.tol", 0.005)-style rows of a nested dict, keys sorted."""
+    rows: list[tuple[str, object]] = []
+    for key, value in sorted(mapping.items()):
+        if isinstance(value, dict) and value:
+            rows += _flat_items(value, f"{prefix}{key}.")
+        else:
+            rows.append((f"{prefix}{key}", value))
+    return rows
 
 
 def _as_array(name: str, value: object) -> np.ndarray:

@@ -11,13 +11,26 @@ registries), :mod:`~icpi.experiments.config` (the run's config and resume check)
 :mod:`~icpi.experiments.run` (the run loop), :mod:`~icpi.experiments.pools` (where episodes
 run: serially, in threads, worker processes or Ray tasks), :mod:`~icpi.experiments.progress`
 (the terminal display), :mod:`~icpi.experiments.store` (the run folder's files),
-:mod:`~icpi.experiments.presets` (named settings), :mod:`~icpi.experiments.estimate` (what a
-run will cost) and :mod:`~icpi.experiments.improve` (one live episode). Reading a run back
-(tables, plots, figures) is :mod:`icpi.report`.
+:mod:`~icpi.experiments.presets` (named settings), :mod:`~icpi.experiments.settings` (a
+benchmark's settings from the command line's values: presets, defaults, resume),
+:mod:`~icpi.experiments.stops` (how a run that stops part-way is reported),
+:mod:`~icpi.experiments.estimate` and :mod:`~icpi.experiments.dry_run` (what a run will
+cost), :mod:`~icpi.experiments.improve` (one live episode) and
+:mod:`~icpi.experiments.datasets` (building or collecting a task's dataset). Reading a run
+back (tables, plots, figures) is :mod:`icpi.report`.
 """
 
 from icpi.experiments.config import make_config
+from icpi.experiments.datasets import (
+    BuiltDataset,
+    build_task_dataset,
+    collection_printer,
+    goal_region,
+    prepare_collection,
+)
+from icpi.experiments.dry_run import DryRun, estimate_run
 from icpi.experiments.episodes import ResumeError, RunningEpisode
+from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
 from icpi.experiments.plans import (
     PlanRequest,
     RunnerError,
@@ -37,33 +50,71 @@ from icpi.experiments.pools import (
     WorkerLostWarning,
     pool_for,
 )
-from icpi.experiments.progress import BenchmarkProgress
+from icpi.experiments.progress import BenchmarkProgress, progress_bar
 from icpi.experiments.run import run_benchmark
+from icpi.experiments.settings import (
+    BenchmarkSettings,
+    attach_executors,
+    check_count,
+    model_options,
+    parse_theta,
+    resolve_benchmark,
+)
+from icpi.experiments.stops import (
+    StopNotice,
+    Stopped,
+    benchmark_stops,
+    collection_stops,
+    episode_stops,
+)
 from icpi.experiments.store import StoreError, new_run_folder, read_config, read_results
 
 __all__ = [
     "BenchmarkProgress",
+    "BenchmarkSettings",
+    "BuiltDataset",
+    "DryRun",
     "EpisodeJob",
-    "Pool",
+    "FixedGoalTask",
+    "LiveEpisode",
     "PlanRequest",
+    "Pool",
     "ProcessPool",
     "RayPool",
-    "SerialPool",
-    "ThreadPool",
-    "WorkerLostWarning",
     "ResumeError",
     "RunnerError",
     "RunningEpisode",
+    "SerialPool",
+    "StopNotice",
+    "Stopped",
     "StoreError",
     "TaskPlan",
+    "ThreadPool",
+    "WorkerLostWarning",
+    "attach_executors",
+    "benchmark_stops",
     "build_plans",
-    "pool_for",
+    "build_task_dataset",
+    "check_count",
     "check_request",
+    "collection_printer",
+    "collection_stops",
+    "episode_stops",
+    "estimate_run",
+    "goal_region",
+    "improve_plan",
     "make_config",
+    "model_options",
     "models_in_use",
     "new_run_folder",
+    "parse_goal",
+    "parse_theta",
+    "pool_for",
+    "prepare_collection",
+    "progress_bar",
     "read_config",
     "read_results",
+    "resolve_benchmark",
     "run_benchmark",
     "uses_llm",
 ]

@@ -85,22 +85,27 @@ def improve_plan(
     task_name: str,
     method: str,
     *,
-    goal: np.ndarray | None = None,
-    model: str = "embedded",
+    goal: str | np.ndarray | None = None,
+    model: str | None = None,
     dataset_file: str | Path | None = None,
     executor: str | None = None,
     executor_timeout: float | None = None,
 ) -> TaskPlan:
     """The plan of one live episode: `method` on task `task_name` (built through
-    `build_plans`: its dataset is the given file, else the task's shipped one), with the
-    executor `executor` attached if the task is a real system and every goal fixed to `goal`
-    if given."""
+    `build_plans`: its dataset is the given file, else the task's shipped one; the model
+    `model`, default the embedded one), with the executor `executor` attached if the task is a
+    real system and every goal fixed to `goal` (task units, or its ``--goal`` text) if given.
+    The executor's refusals (`attach_executors`) come before anything is built."""
+    import icpi.tasks
     from icpi.experiments.plans import build_plans
+    from icpi.experiments.settings import attach_executors
 
+    attach_executors([icpi.tasks.make(task_name)], executor, executor_timeout)
+    goal = parse_goal(goal) if isinstance(goal, str) else goal
     (plan,) = build_plans(
         [task_name],
         [method],
-        models=[model],
+        models=[model if model is not None else "embedded"],
         dataset_files=[dataset_file] if dataset_file is not None else [],
     )
     if executor is not None:

@@ -1,8 +1,10 @@
-"""The terminal display of a running benchmark (rich): one bar per (task, method, model)."""
+"""The terminal display of a running benchmark (rich): one bar per (task, method, model); and
+`progress_bar`, the one-line bar of any other long job (a dataset build, a rendering)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -97,3 +99,25 @@ class BenchmarkProgress:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+@contextmanager
+def progress_bar(
+    label: str, console: Any = None, *, working: str | None = None
+) -> Iterator[Callable[[int, int], None]]:
+    """A one-line bar (`label`, bar, done/total, elapsed time) on `console`; its value,
+    ``report(done, total)``, moves it, and with `working` also changes the label to that
+    (e.g. from "simulating" to "rendering")."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    columns = ("{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=console) as progress:
+        bar = progress.add_task(label, total=None)
+
+        def report(done: int, total: int) -> None:
+            if working is None:
+                progress.update(bar, completed=done, total=total)
+            else:
+                progress.update(bar, description=working, completed=done, total=total)
+
+        yield report

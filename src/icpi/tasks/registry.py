@@ -80,9 +80,7 @@ def _load_builtins() -> None:
     _builtins_loaded = True
 
 
-def register(
-    name: str, factory: Callable[[], Task] | str, *, tags: Iterable[str] = ()
-) -> None:
+def register(name: str, factory: Callable[[], Task] | str, *, tags: Iterable[str] = ()) -> None:
     """Make `factory` (a callable or "module:attribute") available as `make(name)`, with
     `tags` for the presets (see the module docstring). A name is registered once."""
     _load_builtins()

@@ -42,6 +42,17 @@ class Rendered:
     times: np.ndarray  #: simulated time of each frame, s
     rollout: Rollout
 
+    def summary(self, unit: str) -> str:
+        """One line: the file, its frames, the simulated time, the executed theta (and the one
+        asked for, when it was clipped) and the cost in `unit`."""
+        rollout = self.rollout
+        asked = f" (clipped from {rollout.requested_theta.tolist()})" if rollout.clipped else ""
+        return (
+            f"{self.path}: {self.frames} frames of {self.size[0]}x{self.size[1]} px, "
+            f"{self.times[-1]:.2f} s simulated; theta {rollout.theta.tolist()}{asked}, "
+            f"cost {rollout.cost:.4f} {unit}"
+        )
+
 
 def output_format(path: str | Path) -> str:
     """The format of `path` from its suffix; RenderError naming it and the accepted ones."""

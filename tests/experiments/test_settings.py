@@ -1,0 +1,131 @@
+"""A benchmark's settings from the command line's values: defaults, presets, a resumed
+folder's own settings, the models' options and the executors of real systems."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from experiment_fakes import FakeTask, install_fake_registries
+
+from icpi.errors import InputError
+from icpi.experiments import (
+    BenchmarkSettings,
+    SerialPool,
+    ThreadPool,
+    attach_executors,
+    build_plans,
+    model_options,
+    parse_theta,
+    read_config,
+    resolve_benchmark,
+    run_benchmark,
+)
+
+
+@pytest.fixture
+def fakes(monkeypatch):
+    install_fake_registries(monkeypatch)
+
+
+def test_defaults_fill_what_is_not_given(fakes):
+    got = resolve_benchmark(tasks=["fake"], first_instance=4)
+    assert (got.tasks, got.methods, got.seeds, got.iterations) == (("fake",), None, (4, 5, 6), 10)
+    assert got.models == ("embedded",) and got.datasets == () and got.resumed is None
+    assert got.model_options == {"constrain": "auto", "cache": True}
+
+
+def test_a_preset_gives_what_the_options_leave_out(fakes, monkeypatch):
+    import icpi.experiments.presets as presets
+
+    monkeypatch.setattr(presets.Preset, "resolve_tasks", lambda self: ["fake", "fake-gc"])
+    got = resolve_benchmark(preset="paper", iterations=3, methods=["halfway"])
+    assert got.tasks == ("fake", "fake-gc") and got.methods == ("halfway",)
+    assert (len(got.seeds), got.iterations) == (100, 3)
+
+
+def test_a_folder_resumes_with_its_own_settings(fakes, tmp_path):
+    plans = build_plans(["fake"], ["halfway"], models=["fake"])
+    run_benchmark(plans, instances=[3, 4], iterations=2, out=tmp_path / "run")
+    told = []
+    got = resolve_benchmark(out=tmp_path / "run", notify=told.append)
+    assert told == [f"resuming {tmp_path / 'run'} with its settings"]
+    assert got.resumed == tmp_path / "run"
+    assert (got.tasks, got.methods, got.seeds, got.iterations) == (("fake",), ("halfway",),
+                                                                   (3, 4), 2)  # fmt: skip
+    assert got.models == ("fake",) and got.constrain == read_config(tmp_path / "run")["constrain"]
+    with pytest.raises(InputError, match="--instances 3 differs from the run's 2"):
+        resolve_benchmark(out=tmp_path / "run", instances=3)
+
+
+def test_without_tasks_preset_or_folder_the_refusal_says_what_to_give(fakes, tmp_path):
+    with pytest.raises(
+        InputError,
+        match=r"give --task TASK \(known: .*fake.*\) or --preset "
+        r"\(quickstart \| paper \| ablations\), or --out DIR",
+    ):
+        resolve_benchmark(out=tmp_path / "nothing-here")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"instances": 0}, "--instances must be an integer >= 1, got 0"),
+     ({"iterations": 0}, "--iterations must be an integer >= 1, got 0"),
+     ({"first_instance": -1}, "--first-instance must be an integer >= 0, got -1"),
+     ({"constrain": "maybe"}, "--constrain must be one of auto, on, off, got 'maybe'"),
+     ({"cache": Path("c"), "no_cache": True}, "give --cache DIR or --no-cache, not both"),
+     ({"request_timeout": 0.0}, "--request-timeout must be a positive number of seconds"),
+     ({"request_retries": -1}, "--request-retries must be an integer >= 0, got -1")],
+)  # fmt: skip
+def test_bad_values_are_refused_naming_the_option(fakes, kwargs, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        resolve_benchmark(tasks=["fake"], **kwargs)
+
+
+def test_model_options_are_what_make_model_takes():
+    assert model_options(None, None, True, 5.0, 2) == {
+        "constrain": "auto", "cache": False, "timeout": 5.0, "retries": 2
+    }  # fmt: skip
+    assert model_options("off", Path("/c"), False, None, None)["cache"] == Path("/c")
+
+
+def test_the_plan_request_carries_the_settings(fakes):
+    settings = BenchmarkSettings(
+        tasks=("fake",), methods=("halfway",), seeds=(0,), iterations=1, models=("fake",),
+        options={}, constrain=None, datasets=(Path("d.npz"),), model_options={"cache": False},
+    )  # fmt: skip
+    request = settings.plan_request()
+    assert request.tasks == ("fake",) and request.dataset_files == ("d.npz",)
+    assert request.model_options == {"cache": False}
+
+
+class RealTask(FakeTask):
+    name = "fake-real"
+    deterministic = False
+
+    def attach(self, spec, *, timeout_s=None):
+        self.attached = (spec, timeout_s)
+        return spec
+
+
+def test_executors_go_to_real_tasks_and_only_there():
+    real, simulated = RealTask(), FakeTask()
+    attach_executors([simulated, real], "manual", 5.0, SerialPool())
+    assert real.attached == ("manual", 5.0)
+    attach_executors([simulated], None, None)  # nothing to attach, nothing asked
+    with pytest.raises(InputError, match="'fake-real' runs on a real system: give --executor"):
+        attach_executors([RealTask()], None, None)
+    with pytest.raises(InputError, match="--executor is for real tasks.*fake are simulated"):
+        attach_executors([simulated], "manual", None)
+    with pytest.raises(InputError, match="--executor-timeout needs --executor"):
+        attach_executors([simulated], None, 3.0)
+    with pytest.raises(InputError, match="one episode at a time.*drop --workers"):
+        attach_executors([RealTask()], "manual", None, ThreadPool(2))
+
+
+def test_theta_text_is_numbers_or_refused_naming_the_part():
+    assert parse_theta("0.1, 0.3,0.6") == [0.1, 0.3, 0.6]
+    assert np.isnan(parse_theta("nan")[0])  # the task refuses it, naming its parameters
+    with pytest.raises(InputError, match="'x' in '0,x,1' is not a number"):
+        parse_theta("0,x,1")
