@@ -51,7 +51,10 @@ def test_a_version_without_a_number_is_refused_by_name():
 
 
 def test_the_unversioned_ids_of_earlier_releases_point_at_the_current_ones():
-    with pytest.raises(gymnasium.error.DeprecatedEnv, match="icpi/Slide-v2"):
+    with (
+        pytest.warns(DeprecationWarning, match="out of date"),
+        pytest.raises(gymnasium.error.DeprecatedEnv, match="icpi/Slide-v2"),
+    ):
         gymnasium.make("icpi/Slide-v0")
 
 

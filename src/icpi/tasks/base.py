@@ -190,8 +190,10 @@ class Task(ABC):
     This is the whole interface that datasets, methods, the runner, the report and the command
     line use: nothing else is read from a task. Required (no default: a subclass that leaves one
     out cannot be instantiated): `name`, `goal_conditioned`, `space`, `theta_0`, `error_bound`
-    and `sample`. Optional: the attributes and methods below with a default, each saying what it
-    enables (DEVELOPERS.md, "Writing a task").
+    and `sample`; a task declares the data members as class attributes (or properties, for a
+    value computed per object, as `roll-gc-real`'s `error_bound`). Optional: the attributes and
+    methods below with a default, each saying what it enables (DEVELOPERS.md, "Writing a
+    task").
     """
 
     # ------------------------------------------------------------------------- required
