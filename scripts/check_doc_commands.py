@@ -82,7 +82,7 @@ EVERYWHERE: tuple[tuple[str, str], ...] = (
     (r"(^|[\s;])(benchmarks|scripts)/", r"\1{repo}/\2/"),
     (r"(^|\s)source \.venv/", r"\1source {repo}/.venv/"),
     # the reader's robot (docs/real-systems.md): the simulated executor stands in for it
-    (r'"python my_robot\.py"', '"python -m icpi.tasks.executor_sim"'),
+    (r'"python my_robot\.py"', '"python -m icpi.tasks.real.executor_sim"'),
 )
 
 #: first match wins; most specific first

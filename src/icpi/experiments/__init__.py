@@ -1,34 +1,36 @@
-"""Benchmarks of policy-improvement methods: plans, episodes, the run loop, the result store,
-reports, plots and presets.
+"""Benchmarks of policy-improvement methods: plans, episodes, the run loop and where its
+episodes run, progress, the result store, presets, the dry-run estimate and live episodes.
 
->>> from icpi.experiments import build_plans, run_benchmark, write_report
+>>> from icpi.experiments import build_plans, run_benchmark
 >>> plans = build_plans(["slide"], ["knn-5"])
 >>> results = run_benchmark(plans, instances=range(3), iterations=10, out="runs/demo")
->>> summary, files, notes = write_report(results)
 
 One module per job: :mod:`~icpi.experiments.plans` (what to run, built through the
 registries), :mod:`~icpi.experiments.config` (the run's config and resume check),
 :mod:`~icpi.experiments.episodes` (one episode's replay and iterations),
-:mod:`~icpi.experiments.run` (the run loop), :mod:`~icpi.experiments.progress` (the terminal
-display), :mod:`~icpi.experiments.models` (lazily built language models),
-:mod:`~icpi.experiments.store` (the run folder's files), and the report side
-(:mod:`~icpi.experiments.report`, :mod:`~icpi.experiments.plot`,
-:mod:`~icpi.experiments.presets`).
+:mod:`~icpi.experiments.run` (the run loop), :mod:`~icpi.experiments.pools` (where episodes
+run: serially, in threads, worker processes or Ray tasks), :mod:`~icpi.experiments.progress`
+(the terminal display), :mod:`~icpi.experiments.store` (the run folder's files),
+:mod:`~icpi.experiments.presets` (named settings), :mod:`~icpi.experiments.settings` (a
+benchmark's settings from the command line's values: presets, defaults, resume),
+:mod:`~icpi.experiments.stops` (how a run that stops part-way is reported),
+:mod:`~icpi.experiments.estimate` and :mod:`~icpi.experiments.dry_run` (what a run will
+cost), :mod:`~icpi.experiments.improve` (one live episode) and
+:mod:`~icpi.experiments.datasets` (building or collecting a task's dataset). Reading a run
+back (tables, plots, figures) is :mod:`icpi.report`.
 """
 
 from icpi.experiments.config import make_config
-from icpi.experiments.episodes import ResumeError, RunningEpisode
-from icpi.experiments.executors import (
-    EpisodeJob,
-    Executor,
-    ProcessExecutor,
-    RayExecutor,
-    SerialExecutor,
-    ThreadExecutor,
-    WorkerLostWarning,
-    executor_for,
+from icpi.experiments.datasets import (
+    BuiltDataset,
+    build_task_dataset,
+    collection_printer,
+    goal_region,
+    prepare_collection,
 )
-from icpi.experiments.models import LazyModel
+from icpi.experiments.dry_run import DryRun, estimate_run
+from icpi.experiments.episodes import ResumeError, RunningEpisode
+from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
 from icpi.experiments.plans import (
     PlanRequest,
     RunnerError,
@@ -38,40 +40,81 @@ from icpi.experiments.plans import (
     models_in_use,
     uses_llm,
 )
-from icpi.experiments.progress import BenchmarkProgress
-from icpi.experiments.report import write_report
+from icpi.experiments.pools import (
+    EpisodeJob,
+    Pool,
+    ProcessPool,
+    RayPool,
+    SerialPool,
+    ThreadPool,
+    WorkerLostWarning,
+    pool_for,
+)
+from icpi.experiments.progress import BenchmarkProgress, progress_bar
 from icpi.experiments.run import run_benchmark
+from icpi.experiments.settings import (
+    BenchmarkSettings,
+    attach_executors,
+    check_count,
+    model_options,
+    parse_theta,
+    resolve_benchmark,
+)
+from icpi.experiments.stops import (
+    StopNotice,
+    Stopped,
+    benchmark_stops,
+    collection_stops,
+    episode_stops,
+)
 from icpi.experiments.store import StoreError, new_run_folder, read_config, read_results
-from icpi.experiments.summary import Summary, load_run, summarise
 
 __all__ = [
     "BenchmarkProgress",
+    "BenchmarkSettings",
+    "BuiltDataset",
+    "DryRun",
     "EpisodeJob",
-    "Executor",
+    "FixedGoalTask",
+    "LiveEpisode",
     "PlanRequest",
-    "ProcessExecutor",
-    "RayExecutor",
-    "SerialExecutor",
-    "ThreadExecutor",
-    "WorkerLostWarning",
-    "LazyModel",
+    "Pool",
+    "ProcessPool",
+    "RayPool",
     "ResumeError",
     "RunnerError",
     "RunningEpisode",
+    "SerialPool",
+    "StopNotice",
+    "Stopped",
     "StoreError",
-    "Summary",
     "TaskPlan",
+    "ThreadPool",
+    "WorkerLostWarning",
+    "attach_executors",
+    "benchmark_stops",
     "build_plans",
-    "executor_for",
+    "build_task_dataset",
+    "check_count",
     "check_request",
-    "load_run",
+    "collection_printer",
+    "collection_stops",
+    "episode_stops",
+    "estimate_run",
+    "goal_region",
+    "improve_plan",
     "make_config",
+    "model_options",
     "models_in_use",
     "new_run_folder",
+    "parse_goal",
+    "parse_theta",
+    "pool_for",
+    "prepare_collection",
+    "progress_bar",
     "read_config",
     "read_results",
+    "resolve_benchmark",
     "run_benchmark",
-    "summarise",
     "uses_llm",
-    "write_report",
 ]

@@ -1,23 +1,24 @@
 """Named benchmark settings for `icpi benchmark --preset NAME`.
 
-A preset names tasks, the number of instances N, the iterations K, the methods -- by a tag of
-the method registry (``icpi.methods.names(tag)``), never by a list typed here, so a method
-registered with the tag joins the preset -- and the models of the LLM methods. Any option
+A preset names the tasks and the methods by tags of their registries -- tasks by
+``icpi.tasks.names(*tags)``, methods by ``icpi.methods.names(tag)``, never by a list typed here,
+so a task or method registered with the tags joins the preset --, the number of instances N,
+the iterations K and the models of the LLM methods. Any option
 given beside ``--preset`` overrides the preset's value. Every preset is resumable like any
 benchmark (``icpi benchmark --out DIR`` again continues it), and ``--dry-run`` prints its
 number of rollouts and LLM queries and an estimate of the wall time
 (:mod:`icpi.experiments.estimate`) without running it.
 
 ``paper``
-    Table 1's protocol (paper Sec. 5.1.2): the simulated tasks ``slide``, ``slide-gc``,
-    ``rope-swing``, ``rope-swing-gc`` and ``roll-gc``, the simulated twin of the paper's real
-    ``roll-gc-real`` (an optional task: the preset runs it when it is registered, as it is in
-    this package; docs/benchmarks.md says how that column differs from the paper's), N = 100
-    held-out instances, K = 20, the methods tagged "paper" (the seven of Table 1), on the
-    embedded model unless ``--model`` names others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``). The LLM methods
+    Table 1's protocol (paper Sec. 5.1.2): the tasks tagged "paper" and "simulated" --
+    ``slide``, ``slide-gc``, ``rope-swing``, ``rope-swing-gc`` and ``roll-gc`` (the simulated
+    twin of the paper's real ``roll-gc-real``) --, N = 100 held-out instances, K = 20, the methods
+    tagged "paper" (the seven of Table 1), on the embedded model unless ``--model`` names
+    others. The paper's numbers are with gpt-4o (``--model openai:gpt-4o``). The LLM methods
     run the paper's loop: one query per proposal, and a reply that repeats an executed policy
     is executed again (``resample_repeats=false``: the appendix's In-Weights history holds
-    the same policy twice, and its reply repeats it once more).
+    the same policy twice, and its reply repeats it once more). docs/benchmarks.md says how
+    the ``roll-gc`` column differs from the paper's real-robot one.
 ``ablations``
     Table 2's protocol (Sec. 5.2): the same tasks, N = 100, K = 20, the methods tagged
     "ablation" (ICPI and its input variant ``icpi-state-goal``), on every model given with
@@ -26,7 +27,8 @@ number of rollouts and LLM queries and an estimate of the wall time
     alone. The paper's models: ``--model openai:gpt-4o --model openai:gpt-3.5-turbo --model
     openai:gpt-4o-mini``. Repeats are executed, as in ``paper``.
 ``quickstart``
-    A first look in under 10 minutes on 2 cores from a fresh clone: both slide tasks, N = 3,
+    A first look in under 10 minutes on 2 cores from a fresh clone: the tasks tagged
+    "quickstart" (both slide tasks), N = 3,
     K = 10, the methods tagged "quickstart" -- the four model-free and dataset baselines and
     ICPI on the embedded model, 2 x 3 x 5 x 11 = 330 rollouts and 60 ICPI proposals. The LLM
     baselines (ICSI, In-Weights) are left out: each would add another 60 embedded-model
@@ -47,10 +49,8 @@ from typing import Any
 
 from icpi.errors import InputError
 
-#: the tasks of the paper's tables that every simulated-benchmark preset runs
-PAPER_TASKS = ("slide", "slide-gc", "rope-swing", "rope-swing-gc")
-#: simulated tasks that join those presets once they are registered
-OPTIONAL_TASKS = ("roll-gc",)
+#: the task tags of the paper's tables: the simulated tasks of Table 1 (Sec. 3.1)
+PAPER_TASK_TAGS = ("paper", "simulated")
 
 
 class PresetError(InputError):
@@ -59,20 +59,18 @@ class PresetError(InputError):
 
 @dataclass(frozen=True)
 class Preset:
-    """Tasks, number of instances N, iterations K, a method tag and the models."""
+    """Task tags, number of instances N, iterations K, a method tag and the models."""
 
     name: str
     description: str
-    #: tasks that must be registered
-    tasks: tuple[str, ...]
+    #: the preset runs `icpi.tasks.names(*task_tags)`: the tasks with every one of these tags
+    task_tags: tuple[str, ...]
     instances: int
     iterations: int
     #: the preset runs `icpi.methods.names(method_tag)`
     method_tag: str
     #: model specs of the LLM methods, the first one Table 1's setting
     models: tuple[str, ...] = ("embedded",)
-    #: tasks that join when they are registered
-    optional_tasks: tuple[str, ...] = ()
     #: option -> value for every method of the run that declares the option (``--option``
     #: overrides it per method)
     method_options: Mapping[str, Any] = field(default_factory=dict)
@@ -82,16 +80,19 @@ class Preset:
         """The first model (the one a single-model run uses)."""
         return self.models[0]
 
-    def resolve_tasks(self, known: Sequence[str]) -> list[str]:
-        """The preset's tasks among the registered ones `known`; a required task that is
-        missing is refused by name."""
-        missing = [t for t in self.tasks if t not in known]
-        if missing:
+    def resolve_tasks(self) -> list[str]:
+        """The registered tasks tagged with every one of `task_tags`, in registration order
+        (the paper's column order)."""
+        import icpi.tasks
+
+        found = icpi.tasks.names(*self.task_tags)
+        if not found:
+            tags = " and ".join(repr(tag) for tag in self.task_tags)
             raise PresetError(
-                f"preset {self.name!r} needs tasks {', '.join(missing)}, which are not "
-                f"registered; registered tasks: {', '.join(known)}"
+                f"preset {self.name!r} runs the tasks tagged {tags} and no registered task has "
+                f"them; registered: {', '.join(icpi.tasks.names())}"
             )
-        return [*self.tasks, *(t for t in self.optional_tasks if t in known)]
+        return found
 
     def options_for(
         self, methods: Sequence[str], given: Mapping[str, Mapping[str, Any]]
@@ -127,7 +128,7 @@ PRESETS: dict[str, Preset] = {
         name="quickstart",
         description="both slide tasks, 3 instances, K=10, the methods tagged 'quickstart' "
         "(baselines and ICPI), embedded model (< 10 min on 2 cores)",
-        tasks=("slide", "slide-gc"),
+        task_tags=("quickstart",),
         instances=3,
         iterations=10,
         method_tag="quickstart",
@@ -136,8 +137,7 @@ PRESETS: dict[str, Preset] = {
         name="paper",
         description="Table 1 (paper Sec. 5.1.2): the simulated tasks, 100 instances, K=20, "
         "the methods tagged 'paper'",
-        tasks=PAPER_TASKS,
-        optional_tasks=OPTIONAL_TASKS,
+        task_tags=PAPER_TASK_TAGS,
         instances=100,
         iterations=20,
         method_tag="paper",
@@ -147,8 +147,7 @@ PRESETS: dict[str, Preset] = {
         name="ablations",
         description="Table 2 (paper Sec. 5.2): the simulated tasks, 100 instances, K=20, "
         "the methods tagged 'ablation', on every --model given (default: embedded)",
-        tasks=PAPER_TASKS,
-        optional_tasks=OPTIONAL_TASKS,
+        task_tags=PAPER_TASK_TAGS,
         instances=100,
         iterations=20,
         method_tag="ablation",
