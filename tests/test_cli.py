@@ -87,6 +87,19 @@ def test_tasks_and_methods_are_comma_separated_or_repeated(tmp_path):
     assert again.exit_code == 0, again.output
 
 
+def test_theta0_sets_the_start_of_every_episode_and_a_resume_keeps_it(tmp_path):
+    out = str(tmp_path / "run")
+    result = invoke("benchmark", "-t", "fake", "-m", "halfway", "--instances", "2",
+                    "--iterations", "2", "--theta0", "0.2,0.4", "--out", out)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert {tuple(r["theta"]) for r in records(Path(out)) if r["iteration"] == 0} == {(0.2, 0.4)}
+    assert json.loads((Path(out) / "config.json").read_text())["theta_0"] == {"fake": [0.2, 0.4]}
+    assert invoke("benchmark", "--out", out).exit_code == 0
+    refused(invoke("benchmark", "--out", out, "--theta0", "fake=0.3,0.4"), "theta_0", "0.3")
+    refused(invoke("benchmark", "-t", "fake", "-m", "halfway", "--theta0", "0.2,5", "--dry-run"),
+            "outside its bounds", "[0.2, 5.0]")  # fmt: skip
+
+
 def test_resume_with_only_the_folder_and_refuse_other_settings(tmp_path, monkeypatch):
     register_fake_methods(HIDDEN_METHODS)
     out = str(tmp_path / "run")

@@ -76,6 +76,10 @@ MethodOptions = Annotated[list[str] | None, Opt(help="Method option NAME=VALUE (
     "(repeatable).")]
 Preset = Annotated[str | None, Opt(help="quickstart | paper | ablations; other options override "
     "it.")]
+StartPolicies = Annotated[list[str] | None, Opt("--theta0", metavar="[TASK=]V1,V2,V3", help="The "
+    "start policy of every episode (iteration 0), for every task of the run or for TASK "
+    "(repeatable; default: each task's theta_0, the centre of its bounds; `icpi tasks`). "
+    "Recorded in config.json.")]
 Datasets = Annotated[list[Path] | None, Opt(help="Dataset file to use for the task it was built "
     "for (repeatable).")]
 DryRun = Annotated[bool, Opt("--dry-run", help="Print the rollouts, LLM queries and estimated "
@@ -286,6 +290,7 @@ def benchmark_command(
     out: RunFolder = None,
     preset: Preset = None,
     dataset: Datasets = None,
+    theta0: StartPolicies = None,
     dry_run: DryRun = False,
     workers: Workers = 1,
     ray: Ray = None,
@@ -307,7 +312,7 @@ def benchmark_command(
             first_instance=first_instance, iterations=iterations, models=model or (),
             options=option or (), out=out, preset=preset, datasets=dataset or (),
             constrain=constrain, cache=cache, no_cache=no_cache, request_timeout=request_timeout,
-            request_retries=request_retries, notify=say,
+            request_retries=request_retries, theta_0=theta0 or (), notify=say,
         )  # fmt: skip
         pool = ex.pool_for(workers=workers, concurrency=concurrency, ray=ray)
         request = settings.plan_request()

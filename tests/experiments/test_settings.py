@@ -129,3 +129,36 @@ def test_theta_text_is_numbers_or_refused_naming_the_part():
     assert np.isnan(parse_theta("nan")[0])  # the task refuses it, naming its parameters
     with pytest.raises(InputError, match="'x' in '0,x,1' is not a number"):
         parse_theta("0,x,1")
+
+
+def test_the_paper_presets_run_the_papers_loop_unless_an_option_says_otherwise():
+    paper = resolve_benchmark(preset="paper")
+    llm = [m for m in paper.methods if m in ("icpi", "icsi", "in-weights")]
+    assert len(llm) == 3 and all(paper.options[m] == {"resample_repeats": False} for m in llm)
+    assert paper.options["random-shooting"] == {}
+    again = resolve_benchmark(preset="ablations", options=["icpi:resample_repeats=true"])
+    assert again.options["icpi"] == {"resample_repeats": True}
+    assert again.options["icpi-state-goal"] == {"resample_repeats": False}
+    quick = resolve_benchmark(preset="quickstart")
+    assert quick.options["icpi"] == {}  # the method's default: resample repeats
+
+
+def test_start_policies_go_to_every_task_or_to_the_one_named(fakes):
+    every = resolve_benchmark(tasks=["fake", "fake-gc"], theta_0=["0.2,0.4"])
+    assert every.theta_0 == {"fake": [0.2, 0.4], "fake-gc": [0.2, 0.4]}
+    one = resolve_benchmark(tasks=["fake", "fake-gc"], theta_0=["fake-gc=0.1,-0.5"])
+    assert one.theta_0 == {"fake-gc": [0.1, -0.5]} and one.plan_request().theta_0 == one.theta_0
+    with pytest.raises(InputError, match="two start policies"):
+        resolve_benchmark(tasks=["fake"], theta_0=["0.2,0.4", "fake=0.1,0.1"])
+    with pytest.raises(InputError, match="--theta0 must be .* got 'fake=0.1,x'"):
+        resolve_benchmark(tasks=["fake"], theta_0=["fake=0.1,x"])
+
+
+def test_a_resumed_folder_keeps_its_start_policy(fakes, tmp_path):
+    plans = build_plans(["fake"], ["halfway"], models=["fake"], theta_0={"fake": [0.2, 0.4]})
+    run_benchmark(plans, instances=[3], iterations=2, out=tmp_path / "run")
+    got = resolve_benchmark(out=tmp_path / "run")
+    assert got.theta_0 == {"fake": [0.2, 0.4]}
+    assert resolve_benchmark(out=tmp_path / "run", theta_0=["0.3,0.4"]).theta_0 == {
+        "fake": [0.3, 0.4]
+    }  # given beside a resume: the folder's config check then refuses it (test_runner)

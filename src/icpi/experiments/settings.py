@@ -6,7 +6,8 @@
 folder ``--out`` with the folder's own settings (config.json), any value given beside them
 having to agree; `model_options` checks the language models' options. `attach_executors`
 gives the real systems of a run their executor and refuses what cannot run on one robot;
-`parse_theta` reads a policy given as text.
+`parse_theta` reads a policy given as text, `parse_starts` the start policies of
+``--theta0``.
 Every refusal is an :class:`~icpi.errors.InputError` naming the bad value, as the command
 line prints it.
 """
@@ -52,6 +53,33 @@ def parse_theta(text: str) -> list[float]:
     return values
 
 
+def parse_starts(texts: Sequence[str], tasks: Sequence[str]) -> dict[str, list[float]]:
+    """``--theta0`` texts -> task -> start policy: ``TASK=V1,V2,V3`` for that task, or
+    ``V1,V2,V3`` for every task of the run (`tasks`); a task given twice is refused."""
+    starts: dict[str, list[float]] = {}
+    for text in texts:
+        name, sep, values = str(text).rpartition("=")
+        targets = [name.strip()] if sep else list(tasks)
+        if sep and not name.strip():
+            raise InputError(f"--theta0 {text!r}: give TASK=V1,V2,V3 or V1,V2,V3")
+        theta = [float(v) for v in _theta0_values(values, text)]
+        for task in targets:
+            if task in starts:
+                raise InputError(f"--theta0 gives task {task!r} two start policies")
+            starts[task] = theta
+    return starts
+
+
+def _theta0_values(values: str, text: str) -> list[float]:
+    try:
+        return parse_theta(values)
+    except InputError:
+        raise InputError(
+            f"--theta0 must be V1,V2,V3 (every task of the run) or TASK=V1,V2,V3, numbers "
+            f"separated by commas, e.g. slide=0.0,0.35,0.78; got {text!r}"
+        ) from None
+
+
 @dataclass(frozen=True)
 class BenchmarkSettings:
     """A benchmark's resolved settings (what `PlanRequest` and `run_benchmark` take)."""
@@ -71,6 +99,9 @@ class BenchmarkSettings:
     model_options: Mapping[str, Any] = field(default_factory=dict)
     #: the run folder whose settings these are (resumed), else None
     resumed: Path | None = None
+    #: task -> start policy (``--theta0``, or the resumed run's); a task not named starts from
+    #: its own ``theta_0``
+    theta_0: Mapping[str, Sequence[float]] = field(default_factory=dict)
 
     def describe(self, method_names: Sequence[str], pool: Pool, folder: Path) -> str:
         """The line a benchmark starts with: what it runs, how and where."""
@@ -90,6 +121,7 @@ class BenchmarkSettings:
             dataset_files=tuple(str(p) for p in self.datasets),
             options=self.options,
             model_options=self.model_options,
+            theta_0=self.theta_0,
         )
 
 
@@ -110,11 +142,14 @@ def resolve_benchmark(
     no_cache: bool = False,
     request_timeout: float | None = None,
     request_retries: int | None = None,
+    theta_0: Sequence[str] = (),
     notify: Callable[[str], None] = lambda message: None,
 ) -> BenchmarkSettings:
     """The settings of ``icpi benchmark`` from its options (`options`: the ``--option``
-    texts; the models' options as `model_options` takes them). `notify` is told, as it
-    happens, that a folder is resumed with its settings."""
+    texts; `theta_0`: the ``--theta0`` texts, `parse_starts`; the models' options as
+    `model_options` takes them). A preset's method options apply under the ``--option``
+    ones (`Preset.options_for`). `notify` is told, as it happens, that a folder is resumed
+    with its settings."""
     import icpi.methods
     import icpi.tasks
 
@@ -128,6 +163,8 @@ def resolve_benchmark(
     parsed: Mapping[str, Any] | None = None
     seeds: list[int] | None = None
     resumed = None
+    chosen: presets.Preset | None = None
+    starts: Mapping[str, Sequence[float]] | None = None
     if task_names is None and preset is None:
         previous = read_config(out) if out is not None and out.is_dir() else None
         if previous is None:
@@ -143,6 +180,7 @@ def resolve_benchmark(
         models = models or list(previous["models"])
         parsed = previous["options"] if not options else None
         constrain = constrain or previous["constrain"]
+        starts = previous["theta_0"] if not theta_0 else None
         files = previous["dataset_files"]
         datasets = datasets or [Path(p) for p in files.values() if p]
         if instances is not None and instances != len(seeds):
@@ -162,6 +200,10 @@ def resolve_benchmark(
     if parsed is None:
         run_methods = method_names if method_names is not None else icpi.methods.names()
         parsed = icpi.methods.parse_options(list(options), run_methods)
+        if chosen is not None:
+            parsed = chosen.options_for(run_methods, parsed)
+    if starts is None:
+        starts = parse_starts(theta_0, task_names)
     llm = model_options(constrain, cache, no_cache, request_timeout, request_retries)
     return BenchmarkSettings(
         tasks=tuple(task_names),
@@ -174,6 +216,7 @@ def resolve_benchmark(
         datasets=tuple(datasets),
         model_options=llm,
         resumed=resumed,
+        theta_0=dict(starts),
     )
 
 
