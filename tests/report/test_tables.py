@@ -216,3 +216,16 @@ def test_latex_tables_compile(paper, tmp_path):
         cwd=tmp_path, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout[-2000:]
+
+
+def test_a_start_policy_given_to_the_run_is_in_the_captions(paper):
+    plain = summarise(table1_records(), iterations=2)
+    assert "Start policy given" not in markdown_table(plain)
+    given = summarise(
+        table1_records(), iterations=2, config={"theta_0": {"slide": [0, 0.35, 0.78]}}
+    )
+    assert (
+        "Start policy given (--theta0, not the centre of the bounds): slide from (0.000, "
+        "0.350, 0.780)." in markdown_table(given)
+    )
+    assert r"\texttt{-{}-theta0}" in latex_table(given)

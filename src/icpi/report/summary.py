@@ -156,6 +156,9 @@ class Summary:
     units: dict[str, str] = field(default_factory=dict)
     #: the run's models in the order given (the first is the one Table 2 compares against)
     models: list[str] = field(default_factory=list)
+    #: task -> the start policy its episodes were given (``--theta0``, config.json); a task not
+    #: listed started from its own theta_0
+    starts: dict[str, list[float]] = field(default_factory=dict)
 
     def cell(self, row: Row, task: str) -> Cell | None:
         return self.cells.get((row, task))
@@ -390,6 +393,7 @@ def summarise(
         iterations=iterations,
         units=cost_units(tasks, config),
         models=models,
+        starts={t: list(v) for t, v in ((config or {}).get("theta_0") or {}).items()},
     )
 
 

@@ -72,8 +72,19 @@ def _caption(summary: Summary) -> str:
     return (
         f"Final best cost after K = {summary.iterations} iterations, mean (std) over "
         "instances (std: ddof = 0), in each task's unit; lower is better; bold: lowest mean "
-        "per task."
+        "per task." + _starts(summary)
     )
+
+
+def _starts(summary: Summary) -> str:
+    """The caption's sentence on start policies given to the run (``--theta0``), if any."""
+    if not summary.starts:
+        return ""
+    given = "; ".join(
+        f"{task} from ({', '.join(f'{v:.3f}' for v in theta)})"
+        for task, theta in summary.starts.items()
+    )
+    return f" Start policy given (--theta0, not the centre of the bounds): {given}."
 
 
 # ---------------------------------------------------------------------------------- Table 2
@@ -335,7 +346,7 @@ def _tex_caption(summary: Summary, rows: Sequence[Row]) -> str:
     return (
         rf"Final best-policy cost $C_\tau$ after $K = {summary.iterations}$ iterations, mean "
         rf"(std) over {n} instance{'' if n == '1' else 's'} ($\downarrow$); bold: lowest mean "
-        "per task."
+        "per task." + _starts(summary).replace("--theta0", "\\texttt{-{}-theta0}")
     )
 
 
