@@ -30,8 +30,9 @@ a dataset build): then it runs with tiny arguments; or it would write into the c
 shipped dataset).
 
 Adding a command to the docs: nothing to do if it runs in under `TIMEOUT_S` seconds as
-written. Otherwise add a rule (most specific first). A failure names the file, the line and
-the command, and prints the command as run and the end of its output.
+written (on 2 idle cores; ``--timeout-scale`` stretches every limit on a busy machine).
+Otherwise add a rule (most specific first). A failure names the file, the line and the
+command, and prints the command as run and the end of its output.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ import hashlib
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -399,8 +401,9 @@ class Outcome:
         )
 
 
-def run(plan_: Plan, cwd: Path, env: dict[str, str]) -> Outcome:
-    """Run one planned command in `cwd`."""
+def run(plan_: Plan, cwd: Path, env: dict[str, str], timeout_scale: float = 1.0) -> Outcome:
+    """Run one planned command in `cwd`; past its timeout (x `timeout_scale`) it is killed,
+    with everything it started."""
     if plan_.run is None:
         return Outcome(plan_, True, 0.0)
     if plan_.command.language in PYTHON_LANGUAGES:
@@ -409,24 +412,25 @@ def run(plan_: Plan, cwd: Path, env: dict[str, str]) -> Outcome:
         argv = ["python", script.name]
     else:
         argv = ["bash", "-euo", "pipefail", "-c", plan_.run]
+    timeout = plan_.timeout * timeout_scale
     started = time.perf_counter()
+    process = subprocess.Popen(
+        argv, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True,
+    )  # fmt: skip
     try:
-        done = subprocess.run(
-            argv, cwd=cwd, env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
-            timeout=plan_.timeout,
-        )  # fmt: skip
-    except subprocess.TimeoutExpired as exc:
-        output = (exc.stdout or "") + (exc.stderr or "")
-        if isinstance(output, bytes):
-            output = output.decode(errors="replace")
+        output, _ = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)  # the command and whatever it started
+        output, _ = process.communicate()
         message = (
-            f"\n(killed after {plan_.timeout:.0f} s: give it a rule with tiny arguments in "
-            "scripts/check_doc_commands.py, RULES)"
+            f"\n(killed after {timeout:.0f} s: a documented command that takes this long "
+            "needs a rule with tiny arguments in scripts/check_doc_commands.py, RULES)"
         )
-        return Outcome(plan_, False, time.perf_counter() - started, output + message)
+        return Outcome(plan_, False, time.perf_counter() - started, (output or "") + message)
     seconds = time.perf_counter() - started
-    output = done.stdout + done.stderr + f"\n(exit status {done.returncode})"
-    return Outcome(plan_, done.returncode == 0, seconds, output)
+    output = (output or "") + f"\n(exit status {process.returncode})"
+    return Outcome(plan_, process.returncode == 0, seconds, output)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -434,6 +438,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true", help="print each command and its plan")
     parser.add_argument(
         "--only", default=None, help="run only the commands of files whose path contains this"
+    )
+    parser.add_argument(
+        "--timeout-scale",
+        type=float,
+        default=float(os.environ.get("ICPI_DOC_TIMEOUT_SCALE", "1")),
+        help="multiply every timeout (a machine busy with other jobs; default "
+        "$ICPI_DOC_TIMEOUT_SCALE or 1)",
     )
     args = parser.parse_args(argv)
     plans = [plan(c) for c in commands_of() if args.only is None or args.only in c.file]
@@ -461,7 +472,7 @@ def main(argv: list[str] | None = None) -> int:
                         )
                     elif p.run is not None:
                         seen[key] = p.command.where
-                    outcome = run(p, cwd, env)
+                    outcome = run(p, cwd, env, args.timeout_scale)
                     print(outcome.report(), flush=True)
                     failures += not outcome.ok
     finally:

@@ -117,3 +117,18 @@ def test_the_stub_endpoint_answers_three_numbers(tmp_path):
         assert len(reply.text.split()) == 3
     finally:
         endpoint.close()
+
+
+def test_a_command_past_its_timeout_is_killed_with_what_it_started(tmp_path):
+    import time
+
+    command = checker.Command("docs/page.md", 7, "bash", "a long command")
+    plan = checker.Plan(command, "(echo $BASHPID > child; sleep 60) & sleep 60", None, 1.0)
+    outcome = checker.run(plan, tmp_path, checker.environment(tmp_path, "x"))
+    assert not outcome.ok and "killed after 1 s" in outcome.report()
+    assert outcome.seconds < 20
+    child = int((tmp_path / "child").read_text())
+    time.sleep(0.5)
+    status = Path(f"/proc/{child}/status")
+    # gone, or a zombie that its new parent has not reaped yet: not running either way
+    assert not status.exists() or "\tZ" in status.read_text().split("State:")[1].split("\n")[0]
