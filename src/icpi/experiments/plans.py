@@ -114,7 +114,9 @@ def check_start(task: Task, theta: object) -> np.ndarray:
 
 
 def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iterations: int) -> None:
-    """Refuse bad N, K and evaluation seeds that the dataset was built from."""
+    """Refuse bad N, K, evaluation seeds that the dataset was built from, and evaluation
+    instances that are the same task as a training instance of the dataset under another
+    seed (`held_out_conflicts`)."""
     if not plans:
         raise RunnerError("no task to run; give at least one task")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)):
@@ -206,8 +208,10 @@ def held_out_conflicts(
 
 def _close(a: np.ndarray, b: np.ndarray) -> bool:
     a, b = np.asarray(a, dtype=float).reshape(-1), np.asarray(b, dtype=float).reshape(-1)
+    if a.shape != b.shape:
+        return False
     scale = np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))
-    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= SAME_TASK_TOLERANCE * scale))
+    return bool(np.all(np.abs(a - b) <= SAME_TASK_TOLERANCE * scale))
 
 
 @dataclass(frozen=True)
