@@ -1,4 +1,7 @@
-"""A tiny OpenAI-style /v1/completions server on 127.0.0.1 for the backend tests."""
+"""A tiny OpenAI-style server on 127.0.0.1 for the backend tests: /v1/completions (raw) and
+/v1/chat/completions (chat) answer the same `text` in their own shapes, with ``usage`` and
+``system_fingerprint``. What only OpenAI does (404 for the wrong API, refused parameters) is
+`fake_openai.FakeOpenAI`."""
 
 from __future__ import annotations
 
@@ -43,22 +46,29 @@ class FakeServer:
                 with outer._lock:
                     outer._busy -= 1
                 text = outer.reply(request) if outer.reply is not None else outer.text
+                chat = self.path.endswith("/chat/completions")
+                shown = request.get("messages") if chat else request.get("prompt")
+                usage = {
+                    "prompt_tokens": len(json.dumps(shown)) // 4,
+                    "completion_tokens": max(1, len(str(text)) // 4),
+                }
+                usage["total_tokens"] = usage["prompt_tokens"] + usage["completion_tokens"]
+                choice = (
+                    {"index": 0, "message": {"role": "assistant", "content": text}}
+                    if chat
+                    else {"text": text, "index": 0, "logprobs": None}
+                )
                 body = (
                     outer.body
                     if outer.body is not None
                     else {
                         "id": "cmpl-1",
-                        "object": "text_completion",
+                        "object": "chat.completion" if chat else "text_completion",
                         "created": 0,
                         "model": request.get("model"),
-                        "choices": [
-                            {
-                                "text": text,
-                                "index": 0,
-                                "logprobs": None,
-                                "finish_reason": "stop",
-                            }
-                        ],
+                        "system_fingerprint": "fp_fake",
+                        "choices": [{**choice, "finish_reason": "stop"}],
+                        "usage": usage,
                     }
                 )
                 data = body.encode() if isinstance(body, str) else json.dumps(body).encode()

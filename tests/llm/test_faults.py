@@ -133,7 +133,7 @@ def test_a_run_stopped_by_a_fault_resumes_to_the_records_of_an_undisturbed_run(
     from icpi.experiments import build_plans, run_benchmark
 
     proxy.start()
-    spec = f"openai:gemma@{proxy.url}"
+    spec = f"openai-text:gemma@{proxy.url}"
     settings = {"retries": 1, "timeout": 600, "cache": False}  # no reply from a cache
 
     def run(out):

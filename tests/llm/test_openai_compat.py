@@ -28,7 +28,7 @@ def test_a_greedy_completion_sends_llama_cpp_parity_settings(server):
     assert request["temperature"] == 0.0 and request["max_tokens"] == 32
     assert request["stop"] == ["\n"]
     assert request["top_k"] == 1 and request["repeat_penalty"] == 1.0
-    assert model.name == f"openai:gemma@{server.url}"
+    assert model.name == f"openai-text:gemma@{server.url}"
 
 
 def test_a_sampled_completion_sends_its_temperature_and_seed(server):
@@ -46,14 +46,14 @@ def test_openai_itself_gets_no_llama_cpp_fields():
 def test_base_url_and_key_come_from_the_environment(server, monkeypatch):
     monkeypatch.setenv("OPENAI_BASE_URL", server.url)
     monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
-    model = make_model("openai:gemma")
+    model = make_model("openai-text:gemma")
     assert model.complete("x") == " 0.004 -0.011 -0.060"
     assert server.requests[0]["model"] == "gemma"
     assert server.requests[0]["auth"] == "Bearer sk-test"
 
 
 def test_make_model_takes_the_url_after_the_at_sign(server):
-    model = make_model(f"openai:my-model@{server.url}")
+    model = make_model(f"openai-text:my-model@{server.url}")
     assert isinstance(model, OpenAICompatible)
     assert model.base_url == server.url and model.model == "my-model"
 
@@ -151,18 +151,18 @@ def test_the_grammar_goes_where_the_server_kind_takes_it(server, owner, version,
 
 def test_auto_sends_no_grammar_to_a_server_of_unknown_kind_and_on_refuses_it(server):
     serve_models(server, "ollama")
-    model = make_model(f"openai:m@{server.url}")  # auto
+    model = make_model(f"openai-text:m@{server.url}")  # auto
     assert model.accepts_grammar is False and model.server_kind == "unknown"
     with pytest.raises(LLMError, match="does not take a grammar"):
         model.generate(CompletionRequest("x", grammar=GRAMMAR))
     with pytest.raises(LLMError, match="constrain is on.*not a llama.cpp or vLLM server"):
-        make_model(f"openai:m@{server.url}", constrain="on")
+        make_model(f"openai-text:m@{server.url}", constrain="on")
     del server.pages["/v1/models"]  # no /models page at all: unknown too
     assert OpenAICompatible("m", server.url, timeout=5, retries=0).accepts_grammar is False
 
 
 def test_constrain_off_never_asks_the_server_what_it_is(server):
-    model = make_model(f"openai:m@{server.url}", constrain="off")
+    model = make_model(f"openai-text:m@{server.url}", constrain="off")
     assert model.accepts_grammar is False and model.server_kind == "unprobed"
     assert server.requests == []
 

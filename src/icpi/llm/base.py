@@ -1,7 +1,13 @@
 """The language-model backend interface used by the LLM methods.
 
-A backend turns a prompt into a raw completion (no chat template: docs/language-models.md; we
-found raw completion with stop at newline parsed reliably where chat templates did not).
+A backend answers a prompt through one of two APIs (`LanguageModel.api`):
+
+* ``"completions"`` -- raw completion: the prompt is continued as it is, no chat template
+  (the embedded model, ``openai-text:`` endpoints; on small base models raw completion with
+  a stop at the newline parsed reliably where chat templates did not);
+* ``"chat"`` -- chat completions: the prompt is sent byte for byte as one user message (after
+  an optional system message), which is how chat-only models such as the paper's gpt-4o are
+  reached (``openai:`` endpoints; docs/language-models.md says why one user message).
 
 Two ways in, one behaviour:
 
@@ -17,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from icpi.errors import IcpiError
 
@@ -39,9 +46,18 @@ class CompletionRequest:
     grammar: str | None = None
 
 
+#: the two APIs a backend answers through (module docstring)
+APIS = ("completions", "chat")
+
+
 @dataclass(frozen=True)
 class Completion:
-    """A model's reply to one request."""
+    """A model's reply to one request, and what the backend said about it.
+
+    Only `text` is required; a backend fills in what it knows. A reply served from a response
+    cache carries the `finish_reason`, `usage` and `system_fingerprint` stored with it (of the
+    call that first produced it) and the `request` it answers.
+    """
 
     text: str
     #: True when the reply came from a response cache, not from the model
@@ -49,16 +65,43 @@ class Completion:
     #: the backend's own timings of this call when it reports them (llama.cpp: ``prompt_n``,
     #: ``prompt_ms``, ``predicted_n``, ``predicted_ms``, ``cache_n``); None for a cached reply
     timings: Mapping[str, float] | None = None
+    #: why generation stopped, as the server says: "stop" (a stop string or end of text),
+    #: "length" (max tokens), ...; None when not reported
+    finish_reason: str | None = None
+    #: token counts as the server reports them, at least ``prompt_tokens`` and
+    #: ``completion_tokens`` (llama.cpp's own counts for the embedded model); None when not
+    #: reported
+    usage: Mapping[str, Any] | None = None
+    #: the server's ``system_fingerprint`` (OpenAI: the backend configuration that answered;
+    #: llama.cpp: its build), None when not reported
+    system_fingerprint: str | None = None
+    #: the API that answered ("completions" or "chat"), None when the backend does not say
+    api: str | None = None
+    #: the exact JSON body the backend sent for this reply (for a cached reply: the body it
+    #: would send), None when the backend does not say
+    request: Mapping[str, Any] | None = None
 
 
 class LanguageModel:
-    """A raw-completion backend; subclasses implement `complete` or `generate` (or both)."""
+    """A backend; subclasses implement `complete` or `generate` (or both)."""
 
     #: a short description recorded with every result, e.g. "embedded:gemma-3-270m-q4_k_m"
     name: str
     #: whether `generate` constrains a reply with `CompletionRequest.grammar`; a method passes
     #: its reply grammar only to a model that accepts one (others refuse a grammar)
     accepts_grammar: bool = False
+    #: the API the backend answers through: "completions" (raw) or "chat" (`APIS`)
+    api: str = "completions"
+
+    def messages(self, request: CompletionRequest) -> list[dict[str, str]] | None:
+        """The chat messages `request` is sent as (a chat backend), None for raw completion.
+
+        A response cache keys a chat request on these (they hold any system message)."""
+        return None
+
+    def request_body(self, request: CompletionRequest) -> dict[str, Any] | None:
+        """The exact JSON body this backend sends for `request`, None when it cannot say."""
+        return None
 
     def generate(self, request: CompletionRequest) -> Completion:
         """Answer `request`. Raises LLMError when the model cannot answer.

@@ -22,6 +22,10 @@ Decoding is greedy by default (temperature 0, top_k 1, repeat penalty 1.0, match
 `OpenAICompatible` against a llama.cpp server); a positive temperature samples with top_k 40,
 top_p 1.0, min_p 0 and the given seed. A request's GBNF grammar constrains the reply through
 llama.cpp's grammar sampler (`accepts_grammar`, unless built with ``constrain=False``).
+
+Raw completion, never chat (the base model answers chat poorly; docs/language-models.md).
+Each reply carries llama.cpp's own token counts (``usage``: ``prompt_tokens`` with the BOS
+token, ``completion_tokens``), its ``finish_reason`` and the body it answered.
 """
 
 from __future__ import annotations
@@ -188,11 +192,8 @@ class EmbeddedGemma(LanguageModel):
         self._server, self._lock = _server(self.path, self.threads, self.n_ctx)
         self.last_timings: dict = {}
 
-    def generate(self, request: CompletionRequest) -> Completion:
-        if request.grammar is not None and not self.accepts_grammar:
-            raise LLMError(
-                f"model {self.name!r} was built with constrain off; it does not take a grammar"
-            )
+    def request_body(self, request: CompletionRequest) -> dict:
+        """The body given to llama.cpp's ``handle_completions`` for `request`."""
         body: dict = {
             "prompt": request.prompt,
             "max_tokens": int(request.max_tokens),
@@ -203,6 +204,14 @@ class EmbeddedGemma(LanguageModel):
         }
         if request.grammar is not None:
             body["grammar"] = request.grammar
+        return body
+
+    def generate(self, request: CompletionRequest) -> Completion:
+        if request.grammar is not None and not self.accepts_grammar:
+            raise LLMError(
+                f"model {self.name!r} was built with constrain off; it does not take a grammar"
+            )
+        body = self.request_body(request)
         with self._lock:
             try:
                 response = self._server.handle_completions(body)
@@ -212,12 +221,24 @@ class EmbeddedGemma(LanguageModel):
             error = response.get("error") if isinstance(response, dict) else response
             raise LLMError(f"embedded model {self.path} refused the request: {error}")
         try:
-            text = response["choices"][0]["text"]
+            choice = response["choices"][0]
+            text = choice["text"]
         except (KeyError, IndexError, TypeError) as exc:
             raise LLMError(f"embedded model {self.path} gave no completion: {response!r}") from exc
         timings = dict(response.get("timings") or {})
         self.last_timings = timings
-        return Completion(text=str(text), timings=timings or None)
+        usage = response.get("usage")
+        finish = choice.get("finish_reason") if isinstance(choice, dict) else None
+        fingerprint = response.get("system_fingerprint")
+        return Completion(
+            text=str(text),
+            timings=timings or None,
+            finish_reason=finish if isinstance(finish, str) else None,
+            usage=dict(usage) if isinstance(usage, dict) else None,
+            system_fingerprint=fingerprint if isinstance(fingerprint, str) else None,
+            api=self.api,
+            request=body,
+        )
 
     def cache_identity(self) -> dict:
         return {

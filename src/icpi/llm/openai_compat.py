@@ -1,11 +1,25 @@
-"""Any OpenAI-compatible completions endpoint (OpenAI itself, a llama.cpp or vLLM server).
+"""Any OpenAI-compatible raw-completions endpoint (``/v1/completions``: a llama.cpp or vLLM
+server, OpenAI's completion models); the chat API is :mod:`icpi.llm.openai_chat`, which shares
+everything here but the request and the reply.
 
-Raw completion (``/v1/completions``), never chat (docs/language-models.md). Greedy calls send
-temperature 0; to servers other than api.openai.com they also send ``top_k 1`` and
+Raw completion: the prompt is continued as it is (spec ``openai-text:MODEL[@URL]``). Greedy
+calls send temperature 0; to servers other than api.openai.com they also send ``top_k 1`` and
 ``repeat_penalty 1.0`` in the request body, because llama.cpp's server applies a repeat penalty
 of 1.1 by default and would then disagree with the in-process model (docs/language-models.md),
 and ``cache_prompt false`` (unless `prompt_cache`), because a llama.cpp server's greedy reply
 otherwise depends on the prompt it answered before (:mod:`icpi.llm.embedded`).
+
+Refused parameters (`omit`). icpi never changes how a model decodes without being told: a
+server that refuses a parameter icpi sends (HTTP 400 naming it, as OpenAI's reasoning models
+do for ``temperature`` or ``stop``) stops the run with one error that names the parameter and
+the option that leaves it out (``--omit-param NAME``, `omit`); an omitted parameter is then
+not sent at all (the server's default applies), the run's config.json records it and every
+attempt's recorded request shows it missing. `OMITTABLE` lists what may be omitted.
+
+The wrong API. A chat-only model asked through ``/completions`` (OpenAI answers HTTP 404 "This
+is a chat model and not supported in the v1/completions endpoint") gives an error that also
+says how to select the chat API (``--model openai:MODEL``), and the chat backend says the
+converse (``--model openai-text:MODEL``).
 
 Grammars (`constrain`). A request's GBNF grammar is sent where the server is known to apply
 one: a llama.cpp server takes it as ``grammar``; vLLM as ``structured_outputs.grammar``
@@ -70,12 +84,16 @@ GRAMMAR_SERVERS = {"llamacpp": "llama.cpp", "vllm": "vllm"}
 RETRY_STATUSES = frozenset({408, 409, 429})
 #: vLLM versions before this take ``guided_grammar`` instead of ``structured_outputs``
 VLLM_STRUCTURED_OUTPUTS = (0, 10, 2)
+#: request parameters that `omit` may leave out (each backend drops those it sends)
+OMITTABLE = ("temperature", "top_p", "seed", "stop", "max_tokens", "max_completion_tokens")
+#: OpenAI's error codes of a refused request parameter
+REFUSED_PARAMETER_CODES = frozenset({"unsupported_parameter", "unsupported_value"})
 
 _JITTER = random.Random()
 
 
 class OpenAICompatible(LanguageModel):
-    """A model behind an OpenAI-compatible completions endpoint (see the module docstring).
+    """A model behind an OpenAI-compatible raw-completions endpoint (module docstring).
 
     `base_url` defaults to ``$OPENAI_BASE_URL`` and then to OpenAI's; `api_key` to
     ``$OPENAI_API_KEY`` and then to a placeholder (fine for local servers). `llama_extras`
@@ -84,8 +102,20 @@ class OpenAICompatible(LanguageModel):
     "off" (grammars, module docstring). `prompt_cache`: let a llama.cpp server reuse the
     previous prompt's prefix (faster; replies then depend on the previous prompt). `timeout`
     (seconds per request), `retries`, `backoff`, `max_backoff`, `max_retry_after` (seconds):
-    fault handling, module docstring.
+    fault handling, module docstring. `omit`: request parameters never sent (`OMITTABLE`).
     """
+
+    api = "completions"
+    #: the spec prefix that selects this API (``openai-text:MODEL@URL``)
+    spec_prefix = "openai-text"
+    #: the route under the base URL
+    route = "completions"
+    #: the parameter that bounds the reply's length
+    length_field = "max_tokens"
+    #: the request keys the SDK's ``create`` takes as arguments; others go in ``extra_body``
+    sdk_fields = frozenset(
+        {"model", "prompt", "max_tokens", "stop", "temperature", "top_p", "seed"}
+    )
 
     def __init__(
         self,
@@ -101,6 +131,7 @@ class OpenAICompatible(LanguageModel):
         llama_extras: bool | None = None,
         constrain: str = "auto",
         prompt_cache: bool = False,
+        omit: tuple[str, ...] | list[str] | frozenset[str] = (),
     ) -> None:
         if not model:
             raise LLMError("an OpenAI-compatible model needs a model name, e.g. 'gpt-4o'")
@@ -117,6 +148,13 @@ class OpenAICompatible(LanguageModel):
                 f"backoff, max_backoff and max_retry_after must be >= 0 seconds, got {backoff}, "
                 f"{max_backoff} and {max_retry_after}"
             )
+        unknown = sorted(set(omit) - set(OMITTABLE))
+        if unknown:
+            raise LLMError(
+                f"cannot omit {', '.join(map(repr, unknown))}: the parameters that may be left "
+                f"out are {', '.join(OMITTABLE)}"
+            )
+        self.omit = frozenset(omit)
         self.model = model
         self.base_url = (base_url or os.environ.get(BASE_URL_ENV) or DEFAULT_BASE_URL).rstrip("/")
         parsed = urlparse(self.base_url)
@@ -124,13 +162,12 @@ class OpenAICompatible(LanguageModel):
             raise LLMError(
                 f"base URL {self.base_url!r} is not an http(s) URL, e.g. http://127.0.0.1:8080/v1"
             )
-        if llama_extras is None:
-            llama_extras = parsed.hostname != "api.openai.com"
-        self.llama_extras = llama_extras
+        self.is_openai = parsed.hostname == "api.openai.com"
+        self.llama_extras = self._default_llama_extras() if llama_extras is None else llama_extras
         self.prompt_cache = bool(prompt_cache)
         #: the URL without user name, password, query or fragment: what messages and records show
         self.public_url = _public_url(self.base_url)
-        self.name = f"openai:{model}@{self.public_url}"
+        self.name = f"{self.spec_prefix}:{model}@{self.public_url}"
         self.constrain = constrain
         self.timeout = float(timeout)
         self.retries = int(retries)
@@ -144,13 +181,22 @@ class OpenAICompatible(LanguageModel):
         self._probe_lock = threading.Lock()
         self._server_kind: str | None = None
         self._grammar_field: str | None = None
-        if constrain == "off" or parsed.hostname == "api.openai.com":
-            self._server_kind = "openai" if parsed.hostname == "api.openai.com" else "unprobed"
+        if self.is_openai or not self._needs_probe():
+            self._server_kind = "openai" if self.is_openai else "unprobed"
             if constrain == "on":
                 raise LLMError(
                     f"constrain is on, but {self.public_url} (OpenAI's API) takes no grammar; "
                     "use constrain auto or off"
                 )
+
+    def _default_llama_extras(self) -> bool | None:
+        """Whether to send llama.cpp's sampling fields when not told: raw completion sends them
+        to every host but api.openai.com (servers that do not know them ignore them)."""
+        return not self.is_openai
+
+    def _needs_probe(self) -> bool:
+        """Whether the server kind is worth asking for: only for grammars."""
+        return self.constrain != "off"
 
     # ------------------------------------------------------------------ grammar support
 
@@ -220,12 +266,26 @@ class OpenAICompatible(LanguageModel):
 
     # ------------------------------------------------------------------ completions
 
-    def generate(self, request: CompletionRequest) -> Completion:
+    def _sends_llama_extras(self) -> bool:
+        return bool(self.llama_extras)
+
+    def _prompt_fields(self, request: CompletionRequest) -> dict:
+        """The part of the body that carries the prompt (raw: ``prompt``)."""
+        return {"prompt": request.prompt}
+
+    def request_body(self, request: CompletionRequest) -> dict:
+        """The exact JSON body `generate` sends for `request` (omitted parameters left out)."""
         greedy = request.temperature <= 0
-        extra: dict = {}
-        if self.llama_extras:
-            extra = {"repeat_penalty": 1.0, "cache_prompt": self.prompt_cache}
-            extra.update({"top_k": 1} if greedy else {"top_k": 40, "min_p": 0.0})
+        body: dict = {"model": self.model, **self._prompt_fields(request)}
+        body[self.length_field] = int(request.max_tokens)
+        if request.stop:
+            body["stop"] = list(request.stop)
+        body["temperature"] = 0.0 if greedy else float(request.temperature)
+        body["top_p"] = 1.0
+        body["seed"] = int(request.seed) % 2**31
+        if self._sends_llama_extras():
+            body.update({"repeat_penalty": 1.0, "cache_prompt": self.prompt_cache})
+            body.update({"top_k": 1} if greedy else {"top_k": 40, "min_p": 0.0})
         if request.grammar is not None:
             if not self.accepts_grammar:
                 raise LLMError(
@@ -233,29 +293,30 @@ class OpenAICompatible(LanguageModel):
                     f"server {self.server_kind})"
                 )
             if self._grammar_field == "structured_outputs":
-                extra["structured_outputs"] = {"grammar": request.grammar}
+                body["structured_outputs"] = {"grammar": request.grammar}
             else:
-                extra[self._grammar_field or "grammar"] = request.grammar
-        kwargs = {
-            "model": self.model,
-            "prompt": request.prompt,
-            "max_tokens": int(request.max_tokens),
-            "stop": list(request.stop) or None,
-            "temperature": 0.0 if greedy else float(request.temperature),
-            "top_p": 1.0,
-            "seed": int(request.seed) % 2**31,
-            "extra_body": extra or None,
-        }
-        where = f"{self.public_url}/completions (model {self.model!r})"
-        grammar_note = (
-            "; the request carried a grammar, which this server may not support: try constrain off"
-            if request.grammar is not None
-            else ""
-        )
+                body[self._grammar_field or "grammar"] = request.grammar
+        return {k: v for k, v in body.items() if k not in self.omit}
+
+    def _create(self, body: dict) -> object:
+        """Send `body` through the SDK: its own fields as arguments, the rest as extra_body
+        (the SDK sends exactly the union)."""
+        fields = {k: v for k, v in body.items() if k in self.sdk_fields}
+        extra = {k: v for k, v in body.items() if k not in self.sdk_fields}
+        return self._client.completions.create(**fields, extra_body=extra or None)
+
+    def _text(self, response: object) -> tuple[object, object]:
+        """(reply text, the choice it came from) of a response; raises on a bad shape."""
+        choice = response.choices[0]  # type: ignore[attr-defined]
+        return choice.text, choice
+
+    def generate(self, request: CompletionRequest) -> Completion:
+        body = self.request_body(request)
+        where = f"{self.public_url}/{self.route} (model {self.model!r})"
 
         def attempt() -> Completion:
             try:
-                response = self._client.completions.create(**kwargs)
+                response = self._create(body)
             except openai.APIStatusError as exc:
                 message = _status_message(exc)
                 if _retryable_status(exc.status_code):
@@ -264,7 +325,7 @@ class OpenAICompatible(LanguageModel):
                     ) from exc
                 raise LLMError(
                     f"{where} answered HTTP {exc.status_code}: {message}"
-                    + (grammar_note if exc.status_code in (400, 422) else "")
+                    + self._advice(exc, message, body)
                 ) from exc
             except openai.APITimeoutError as exc:
                 raise _Retryable(f"no answer within {self.timeout:g} s (timeout)") from exc
@@ -275,7 +336,7 @@ class OpenAICompatible(LanguageModel):
             except ValueError as exc:  # the SDK lets a body that is not JSON through as-is
                 raise _Retryable(f"answered with a body that is not JSON ({exc})") from exc
             try:
-                text = response.choices[0].text
+                text, choice = self._text(response)
             except (AttributeError, IndexError, TypeError) as exc:
                 raise _Retryable(
                     f"answered with something that is not a completion: {_clip(response)}"
@@ -283,18 +344,76 @@ class OpenAICompatible(LanguageModel):
             if not isinstance(text, str):
                 raise _Retryable(f"returned a completion that is not text: {_clip(text)}")
             timings = getattr(response, "timings", None)  # llama.cpp's extra field
-            return Completion(text=text, timings=timings if isinstance(timings, dict) else None)
+            finish = getattr(choice, "finish_reason", None)
+            fingerprint = getattr(response, "system_fingerprint", None)
+            return Completion(
+                text=text,
+                timings=timings if isinstance(timings, dict) else None,
+                finish_reason=finish if isinstance(finish, str) else None,
+                usage=_usage(getattr(response, "usage", None)),
+                system_fingerprint=fingerprint if isinstance(fingerprint, str) else None,
+                api=self.api,
+                request=body,
+            )
 
         return self._with_retries(where, attempt)
 
+    def _advice(self, exc: openai.APIStatusError, message: str, body: dict) -> str:
+        """What to do about a request the server refused (appended to the error)."""
+        status = exc.status_code
+        error = exc.body.get("error", exc.body) if isinstance(exc.body, dict) else None
+        error = error if isinstance(error, dict) else {}
+        param, code = error.get("param"), error.get("code")
+        if (
+            status == 400
+            and isinstance(param, str)
+            and param in body
+            and (code in REFUSED_PARAMETER_CODES or message.lower().startswith("unsupported"))
+        ):
+            return (
+                f"; the model refused the request parameter {param!r}, which icpi sent as "
+                f"{body[param]!r}. icpi does not change decoding silently: to send no "
+                f"{param!r} (the server's default then applies, recorded in config.json), rerun "
+                f"with --omit-param {param} (Python: make_model(..., omit=[{param!r}])); or "
+                "choose another model"
+            )
+        if "grammar" in body or "structured_outputs" in body or "guided_grammar" in body:
+            if status in (400, 422):
+                return (
+                    "; the request carried a grammar, which this server may not support: try "
+                    "constrain off"
+                )
+        if self._wrong_api(status, message, code):
+            return "; " + self._other_api_hint()
+        return ""
+
+    def _wrong_api(self, status: int, message: str, code: object) -> bool:
+        """Whether a refusal says that this model is not served through this API."""
+        if "chat" in message.lower():
+            return True
+        return status in (404, 405) and code != "model_not_found"
+
+    def _spec_for(self, prefix: str) -> str:
+        at = "" if self.base_url == DEFAULT_BASE_URL else f"@{self.public_url}"
+        return f"{prefix}:{self.model}{at}"
+
+    def _other_api_hint(self) -> str:
+        return (
+            f"if {self.model!r} is a chat model, select the chat API (/chat/completions) with "
+            f"--model {self._spec_for('openai')} (openai-text: is raw completion)"
+        )
+
     def cache_identity(self) -> dict:
-        return {
+        identity = {
             "backend": "openai-compatible",
             "model": self.model,
             "url": self.public_url,
             "llama_extras": self.llama_extras,
             "prompt_cache": self.prompt_cache,
         }
+        if self.omit:  # absent when empty: keys of replies cached before `omit` stay valid
+            identity["omit"] = sorted(self.omit)
+        return identity
 
     # ------------------------------------------------------------------ faults
 
@@ -356,6 +475,15 @@ def _status_message(exc: openai.APIStatusError) -> str:
         if isinstance(inner, str):
             return inner
     return str(exc.message)
+
+
+def _usage(usage: object) -> dict | None:
+    """A response's ``usage`` as a plain dict (token counts; None when not reported)."""
+    if usage is None:
+        return None
+    dump = getattr(usage, "model_dump", None)
+    data = dump(exclude_none=True) if dump is not None else usage
+    return dict(data) if isinstance(data, dict) else None
 
 
 def _retry_after(headers: object) -> float | None:
