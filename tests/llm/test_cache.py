@@ -75,10 +75,11 @@ def test_a_second_ask_is_served_from_disk_and_survives_a_new_process_object(tmp_
     model = CachedModel(inner, ResponseCache(tmp_path))
     first = model.generate(REQUEST)
     assert first == Completion("reply 1 to INPUTS;", cached=False, timings={"prompt_n": 3})
-    assert model.generate(replace(REQUEST, seed=99)) == Completion("reply 1 to INPUTS;", True)
-    again = CachedModel(CountingModel(), ResponseCache(tmp_path))
-    assert again.generate(REQUEST) == Completion("reply 1 to INPUTS;", cached=True)
-    assert inner.calls == 1 and again.model.calls == 0
+    served = model.generate(replace(REQUEST, seed=99))
+    assert (served.text, served.cached, served.timings) == ("reply 1 to INPUTS;", True, None)
+    again = CachedModel(CountingModel(), ResponseCache(tmp_path)).generate(REQUEST)
+    assert (again.text, again.cached) == ("reply 1 to INPUTS;", True)
+    assert inner.calls == 1
     assert model.name == "counting" and model.accepts_grammar
     assert model.complete("INPUTS;") == "reply 1 to INPUTS;"  # complete goes through generate
 
@@ -106,11 +107,11 @@ def test_the_cache_never_stores_an_api_key_a_header_or_url_credentials(tmp_path)
     assert server.requests[0]["auth"]  # credentials were sent ...
     assert len(server.requests) == 1
     stored = b"".join(p.read_bytes() for p in tmp_path.iterdir() if p.is_file())
-    for secret in (b"SECRET", b"alice", b"Bearer", b"Authorization", b"token"):
+    for secret in (b"SECRET", b"alice", b"Bearer", b"Authorization", b"token="):
         assert secret not in stored  # ... and never stored
     assert "SECRET" not in backend.name and "alice" not in backend.name
     (model_name,) = cache_info(tmp_path).by_model
-    assert model_name == f"openai:gemma@{server.url}"
+    assert model_name == f"openai-text:gemma@{server.url}"
 
 
 def test_info_counts_by_model_and_clear_empties(tmp_path):
@@ -160,11 +161,11 @@ def test_the_default_directory_follows_the_environment(tmp_path, monkeypatch):
 def test_make_model_wraps_a_backend_in_the_cache_only_when_asked(tmp_path):
     server = FakeServer()
     try:
-        spec = f"openai:gemma@{server.url}"
+        spec = f"openai-text:gemma@{server.url}"
         assert isinstance(make_model(spec), OpenAICompatible)
         cached = make_model(spec, cache=tmp_path)
         assert isinstance(cached, CachedModel) and cached.cache.directory == tmp_path
-        assert cached.name == f"openai:gemma@{server.url}"
+        assert cached.name == f"openai-text:gemma@{server.url}"
     finally:
         server.close()
 

@@ -5,18 +5,34 @@ Where: one SQLite file, ``responses.sqlite3``, in the cache directory: `default_
 ``~/.cache/icpi`` on Linux, ``~/Library/Caches/icpi`` on macOS, ``%LOCALAPPDATA%\\icpi`` on
 Windows), or a directory given explicitly (``icpi benchmark --cache DIR``).
 
-Key: the SHA-256 of everything that determines a reply: the backend's `cache_identity()`
-(backend kind, model name, endpoint URL without credentials, decoding settings; the embedded
-model's name holds its thread count, which changes greedy replies) and the request's prompt,
-stop strings, max_tokens, temperature, seed and grammar. A greedy request (temperature 0)
-does not depend on its seed, so its key holds seed 0: every greedy ask of one prompt shares one
-entry. A sampled request is keyed by its seed: a seeded rerun gets the reply of the first run,
-even from an endpoint whose seeded sampling is not repeatable (clear the cache for fresh
-samples).
+Key: the SHA-256 of everything that determines a reply (`request_key`): the backend's
+`cache_identity()` (backend kind, model name, endpoint URL without credentials, decoding
+settings; the embedded model's name holds its thread count, which changes greedy replies) and
+the request: what the model reads and how it decodes (stop strings, max_tokens, temperature,
+seed and grammar). What the model reads depends on the API (`LanguageModel.api`):
 
-What is stored: the key, the model's name, the reply text and the time; never the prompt,
-an API key, a request header or a URL's credentials. Errors (an endpoint that is down, a
-refused request) are never stored: only replies.
+* raw completion: the prompt. These keys are computed exactly as before chat existed (key
+  version `KEY_VERSION`), so replies cached by an older icpi stay valid;
+* chat: ``api: "chat"`` and the messages sent (`LanguageModel.messages`: any system message
+  and the prompt as the user message) instead of the prompt, so a chat reply is never served
+  for a raw request of the same prompt, nor for a chat request with another system message.
+
+A greedy request (temperature 0) does not depend on its seed, so its key holds seed 0: every
+greedy ask of one prompt shares one entry. A sampled request is keyed by its seed: a seeded
+rerun gets the reply of the first run, even from an endpoint whose seeded sampling is not
+repeatable (clear the cache for fresh samples).
+
+What is stored: the key, the model's name, the reply text, the time and the reply's
+``details``: its ``finish_reason``, ``usage`` (token counts) and ``system_fingerprint`` as the
+model gave them (JSON, null when the backend reported none); never the prompt, an API key, a
+request header or a URL's credentials. Errors (an endpoint that is down, a refused request)
+are never stored: only replies. A reply served from the cache carries those details (of the
+call that produced it) and ``cached=True``: it cost no model call.
+
+Table format (`CACHE_FORMAT`, in the ``meta`` table): 1, ``replies(key, model, reply,
+created)``; 2, the same plus the column ``details``. A format-1 file is migrated in place on
+open (the column is added, its old entries have no details; their keys are unchanged); a file
+of a newer format is refused with a message to clear it or choose another directory.
 
 Several threads and processes may read and write one cache at once (SQLite in WAL mode with a
 busy timeout). When two of them ask the same new question at the same moment, the first reply
@@ -42,8 +58,12 @@ from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
 CACHE_DIR_ENV = "ICPI_CACHE_DIR"
 #: the cache's file inside its directory
 CACHE_FILE = "responses.sqlite3"
-#: version of the key and the table layout; a file of another version is refused
-CACHE_FORMAT = 1
+#: version of the table layout (module docstring); older files are migrated, newer refused
+CACHE_FORMAT = 2
+#: version of the key payload; raw-completion keys are unchanged since version 1
+KEY_VERSION = 1
+#: the fields of a reply's stored details
+DETAIL_FIELDS = ("finish_reason", "usage", "system_fingerprint")
 #: seconds a writer waits for another process's lock before giving up
 BUSY_TIMEOUT_S = 60.0
 
@@ -67,13 +87,26 @@ def default_cache_dir() -> Path:
     return base / "icpi"
 
 
-def request_key(identity: dict, request: CompletionRequest) -> str:
-    """The cache key of `request` to the backend described by `identity` (module docstring)."""
+def request_key(
+    identity: dict,
+    request: CompletionRequest,
+    *,
+    api: str = "completions",
+    messages: list[dict[str, str]] | None = None,
+) -> str:
+    """The cache key of `request` to the backend described by `identity` (module docstring):
+    for ``api="chat"``, `messages` (the chat messages sent) stand for the prompt."""
     greedy = request.temperature <= 0
-    payload = {
-        "format": CACHE_FORMAT,
-        "model": identity,
-        "prompt": request.prompt,
+    payload: dict = {"format": KEY_VERSION, "model": identity}
+    if api == "chat":
+        if messages is None:
+            raise CacheError("a chat request's cache key needs the messages it is sent as")
+        payload |= {"api": "chat", "messages": messages}
+    elif api == "completions":
+        payload["prompt"] = request.prompt
+    else:
+        raise CacheError(f"unknown API {api!r}; known: completions, chat")
+    payload |= {
         "stop": list(request.stop),
         "max_tokens": int(request.max_tokens),
         "temperature": 0.0 if greedy else float(request.temperature),
@@ -82,6 +115,16 @@ def request_key(identity: dict, request: CompletionRequest) -> str:
     }
     text = json.dumps(payload, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+@dataclass(frozen=True)
+class StoredReply:
+    """A reply as the cache holds it."""
+
+    text: str
+    #: finish_reason, usage and system_fingerprint of the call that produced it (None when
+    #: stored without them: by the backend, or by a format-1 cache)
+    details: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -125,9 +168,9 @@ class ResponseCache:
             )
             self._db.execute(
                 "CREATE TABLE IF NOT EXISTS replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
-                "reply TEXT NOT NULL, created TEXT NOT NULL)"
+                "reply TEXT NOT NULL, created TEXT NOT NULL, details TEXT)"
             )
-            (found,) = self._db.execute("SELECT value FROM meta WHERE name = 'format'").fetchone()
+            found = self._migrate()
         except (OSError, sqlite3.Error) as exc:
             raise CacheError(
                 f"cannot use the response cache {self.path}: {exc}; run `icpi cache clear "
@@ -141,22 +184,46 @@ class ResponseCache:
                 "another --cache DIR"
             )
 
-    def get(self, key: str) -> str | None:
+    def _migrate(self) -> str:
+        """Bring a format-1 file to `CACHE_FORMAT` (add the ``details`` column) in one
+        transaction; return the file's format afterwards. Several processes may open an old
+        file at once: the first one migrates it, the others find it migrated."""
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            (found,) = self._db.execute("SELECT value FROM meta WHERE name = 'format'").fetchone()
+            if found == "1":
+                columns = {row[1] for row in self._db.execute("PRAGMA table_info(replies)")}
+                if "details" not in columns:
+                    self._db.execute("ALTER TABLE replies ADD COLUMN details TEXT")
+                self._db.execute(
+                    "UPDATE meta SET value = ? WHERE name = 'format'", (str(CACHE_FORMAT),)
+                )
+                found = str(CACHE_FORMAT)
+            self._db.execute("COMMIT")
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        return found
+
+    def get(self, key: str) -> StoredReply | None:
         """The stored reply for `key`, or None."""
         with self._lock:
-            row = self._run("SELECT reply FROM replies WHERE key = ?", (key,)).fetchone()
-        return None if row is None else row[0]
+            row = self._run("SELECT reply, details FROM replies WHERE key = ?", (key,)).fetchone()
+        return None if row is None else StoredReply(row[0], _details(row[1]))
 
-    def put(self, key: str, model: str, reply: str) -> str:
-        """Store `reply` unless `key` is already stored; return the stored reply."""
+    def put(self, key: str, model: str, reply: str, details: dict | None = None) -> StoredReply:
+        """Store `reply` (with its `details`) unless `key` is already stored; return what is
+        stored under `key`."""
         created = datetime.now(UTC).isoformat(timespec="seconds")
+        text = None if details is None else json.dumps(details, sort_keys=True, allow_nan=False)
         with self._lock:
             self._run(
-                "INSERT OR IGNORE INTO replies (key, model, reply, created) VALUES (?, ?, ?, ?)",
-                (key, model, reply, created),
+                "INSERT OR IGNORE INTO replies (key, model, reply, created, details) "
+                "VALUES (?, ?, ?, ?, ?)",
+                (key, model, reply, created, text),
             )
-            row = self._run("SELECT reply FROM replies WHERE key = ?", (key,)).fetchone()
-        return reply if row is None else row[0]
+            row = self._run("SELECT reply, details FROM replies WHERE key = ?", (key,)).fetchone()
+        return StoredReply(reply, details) if row is None else StoredReply(row[0], _details(row[1]))
 
     def info(self) -> CacheInfo:
         with self._lock:
@@ -208,8 +275,9 @@ class ResponseCache:
 class CachedModel(LanguageModel):
     """`model` behind a `ResponseCache`: a reply is asked for once, then served from disk.
 
-    Its `name`, `accepts_grammar` and `cache_identity()` are the wrapped model's. A served
-    reply is a `Completion` with ``cached=True``.
+    Its `name`, `accepts_grammar`, `api` and `cache_identity()` are the wrapped model's. A
+    served reply is a `Completion` with ``cached=True``, the stored details and the request
+    body the wrapped model would send.
     """
 
     def __init__(self, model: LanguageModel, cache: ResponseCache) -> None:
@@ -225,24 +293,69 @@ class CachedModel(LanguageModel):
     def accepts_grammar(self) -> bool:  # type: ignore[override]
         return self.model.accepts_grammar
 
+    @property
+    def api(self) -> str:  # type: ignore[override]
+        return self.model.api
+
+    def messages(self, request: CompletionRequest) -> list[dict[str, str]] | None:
+        return self.model.messages(request)
+
+    def request_body(self, request: CompletionRequest) -> dict | None:
+        return self.model.request_body(request)
+
     def cache_identity(self) -> dict:
         return self.model.cache_identity()
 
-    def generate(self, request: CompletionRequest) -> Completion:
+    def key(self, request: CompletionRequest) -> str:
+        """The cache key of `request` to the wrapped model."""
         if self._identity is None:
             self._identity = self.model.cache_identity()
-        key = request_key(self._identity, request)
+        api = self.model.api
+        messages = self.model.messages(request) if api == "chat" else None
+        return request_key(self._identity, request, api=api, messages=messages)
+
+    def generate(self, request: CompletionRequest) -> Completion:
+        key = self.key(request)
         stored = self.cache.get(key)
         if stored is not None:
-            return Completion(text=stored, cached=True)
+            return self._served(stored, request)
         fresh = self.model.generate(request)
-        text = self.cache.put(key, self.model.name, fresh.text)
-        if text != fresh.text:  # another process stored its reply first: use that one
-            return Completion(text=text, cached=True)
-        return Completion(text=fresh.text, cached=False, timings=fresh.timings)
+        details = {
+            "finish_reason": fresh.finish_reason,
+            "usage": dict(fresh.usage) if fresh.usage is not None else None,
+            "system_fingerprint": fresh.system_fingerprint,
+        }
+        kept = self.cache.put(key, self.model.name, fresh.text, details)
+        if kept.text != fresh.text:  # another process stored its reply first: use that one
+            return self._served(kept, request)
+        return fresh
+
+    def _served(self, stored: StoredReply, request: CompletionRequest) -> Completion:
+        details = stored.details or {}
+        usage = details.get("usage")
+        return Completion(
+            text=stored.text,
+            cached=True,
+            finish_reason=details.get("finish_reason"),
+            usage=usage if isinstance(usage, dict) else None,
+            system_fingerprint=details.get("system_fingerprint"),
+            api=self.model.api,
+            request=self.model.request_body(request),
+        )
 
     def __repr__(self) -> str:
         return f"CachedModel({self.model!r}, {self.cache!r})"
+
+
+def _details(text: str | None) -> dict | None:
+    """Stored details (JSON text) as a dict; None for none or for text that is not an object."""
+    if text is None:
+        return None
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
 
 
 def cache_info(directory: str | os.PathLike | None = None) -> CacheInfo:
