@@ -4,16 +4,30 @@ For trying an endpoint without one, for running many episodes at once against se
 slots (``n_parallel``), and for tests::
 
     python -m icpi.llm.local_server --parallel 4 --port 8080
-    icpi benchmark --preset quickstart --model openai:gemma@http://127.0.0.1:8080/v1
+    icpi benchmark --preset quickstart --model openai-text:gemma@http://127.0.0.1:8080/v1
 
 or from Python, as a child process that stops with the context::
 
     with LocalServer(n_parallel=4) as server:
-        model = make_model(f"openai:gemma@{server.url}")
+        model = make_model(f"openai-text:gemma@{server.url}")
 
 Each of the `n_parallel` slots has a context of `n_ctx` tokens (the server's total context is
 ``n_parallel * n_ctx``); requests beyond the free slots wait in the server's queue. The server
 uses `threads` CPU threads for all slots together (default: as the embedded model).
+
+Both APIs are served: ``/v1/completions`` (raw, spec ``openai-text:gemma@URL``: what the base
+model is good at) and ``/v1/chat/completions`` (spec ``openai:gemma@URL``), each answering
+with ``usage`` (llama.cpp's token counts) and ``system_fingerprint`` (its build). Chat
+messages are laid out with `chat_template`, one of llama.cpp's built-in template names
+(default `DEFAULT_CHAT_TEMPLATE`, "gemma": the Gemma turn format ``<start_of_turn>user ...
+<end_of_turn>``). The shipped GGUF of the base model holds no template of its own, and
+llama.cpp would then fall back to chatml, whose ``<|im_start|>`` markers Gemma's tokenizer
+reads as plain text (its greedy reply to an ICPI prompt was ``<|im_end|>``). A base model
+answers chat poorly either way: with the Gemma template and no grammar its greedy reply to an
+ICPI prompt repeated the prompt's first sentence; constrained by the method's grammar it
+answered three numbers. The name is given to llama.cpp as a built-in name, not as a Jinja
+template (with Jinja on, llama.cpp reads the bare word "gemma" as a template whose text is
+the word itself, and the prompt disappears).
 """
 
 from __future__ import annotations
@@ -32,11 +46,20 @@ from icpi.llm.embedded import CACHE_RAM_MIB, DEFAULT_CONTEXT, DEFAULT_THREADS, T
 
 #: seconds to wait for the child process to load the model and answer /health
 DEFAULT_STARTUP_TIMEOUT = 300.0
+#: llama.cpp's built-in chat template used for /v1/chat/completions (module docstring)
+DEFAULT_CHAT_TEMPLATE = "gemma"
 _READY = "icpi-local-server listening "
 
 
-def server_params(n_parallel: int, threads: int, n_ctx: int, port: int = 0) -> object:
-    """xllamacpp `CommonParams` for the embedded GGUF with `n_parallel` slots on 127.0.0.1."""
+def server_params(
+    n_parallel: int,
+    threads: int,
+    n_ctx: int,
+    port: int = 0,
+    chat_template: str = DEFAULT_CHAT_TEMPLATE,
+) -> object:
+    """xllamacpp `CommonParams` for the embedded GGUF with `n_parallel` slots on 127.0.0.1,
+    chat laid out with llama.cpp's built-in template `chat_template`."""
     import xllamacpp
 
     from icpi.llm.embedded import gguf_path
@@ -53,6 +76,8 @@ def server_params(n_parallel: int, threads: int, n_ctx: int, port: int = 0) -> o
     params.verbosity = -1
     params.port = int(port)
     params.n_threads_http = max(4, 2 * int(n_parallel))
+    params.chat_template = str(chat_template)
+    params.use_jinja = False  # a built-in template name, not Jinja source (module docstring)
     return params
 
 
@@ -60,7 +85,8 @@ class LocalServer:
     """xllamacpp's HTTP server with the embedded model, in a child process.
 
     `url` is the OpenAI base URL (``http://127.0.0.1:PORT/v1``) once `start` returned.
-    `threads` defaults to ``$ICPI_LLM_THREADS``, then the embedded model's default.
+    `threads` defaults to ``$ICPI_LLM_THREADS``, then the embedded model's default;
+    `chat_template` names llama.cpp's built-in chat template.
     """
 
     def __init__(
@@ -71,6 +97,7 @@ class LocalServer:
         n_ctx: int = DEFAULT_CONTEXT,
         port: int = 0,
         startup_timeout: float = DEFAULT_STARTUP_TIMEOUT,
+        chat_template: str = DEFAULT_CHAT_TEMPLATE,
     ) -> None:
         if n_parallel < 1:
             raise LLMError(f"n_parallel must be at least 1, got {n_parallel}")
@@ -82,6 +109,7 @@ class LocalServer:
         self.n_ctx = int(n_ctx)
         self.port = int(port)
         self.startup_timeout = float(startup_timeout)
+        self.chat_template = str(chat_template)
         self.address: str | None = None
         self._process: subprocess.Popen | None = None
         self._log: deque[str] = deque(maxlen=50)
@@ -99,6 +127,7 @@ class LocalServer:
             sys.executable, "-m", "icpi.llm.local_server",
             "--parallel", str(self.n_parallel), "--threads", str(self.threads),
             "--ctx", str(self.n_ctx), "--port", str(self.port), "--exit-with-stdin",
+            "--chat-template", self.chat_template,
         ]  # fmt: skip
         self._process = subprocess.Popen(
             command,
@@ -177,17 +206,29 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--ctx", type=int, default=DEFAULT_CONTEXT, help="tokens per slot")
     parser.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (0: any free)")
     parser.add_argument(
+        "--chat-template",
+        default=DEFAULT_CHAT_TEMPLATE,
+        help=f"llama.cpp's built-in chat template for /v1/chat/completions "
+        f"(default {DEFAULT_CHAT_TEMPLATE}; e.g. chatml)",
+    )
+    parser.add_argument(
         "--exit-with-stdin", action="store_true", help="stop when stdin closes (a parent's pipe)"
     )
     args = parser.parse_args(argv)
     import xllamacpp
 
-    server = xllamacpp.Server(server_params(args.parallel, args.threads, args.ctx, args.port))
+    params = server_params(args.parallel, args.threads, args.ctx, args.port, args.chat_template)
+    server = xllamacpp.Server(params)
     address = str(server.listening_address).rstrip("/")
     if not address.startswith("http"):
         address = f"http://{address}"
     print(f"{_READY}{address}", flush=True)
-    print(f"OpenAI base URL: {address}/v1 ({args.parallel} slots); stop with Ctrl-C", flush=True)
+    print(
+        f"OpenAI base URL: {address}/v1 ({args.parallel} slots; raw completion: --model "
+        f"openai-text:gemma@{address}/v1, chat ({args.chat_template} template): --model "
+        f"openai:gemma@{address}/v1); stop with Ctrl-C",
+        flush=True,
+    )
     try:
         if args.exit_with_stdin:
             sys.stdin.read()
