@@ -104,9 +104,16 @@ def test_every_attempt_records_how_it_was_asked(name):
     info = method(name, model).propose(task, history, seed=0).info
     for attempt in info["attempts"]:
         assert set(attempt) == {"reply", "parse_error", "temperature", "seed", "round",
-                                "constrained", "cached", "value"}  # fmt: skip
+                                "constrained", "cached", "value", "api", "request",
+                                "finish_reason", "system_fingerprint", "usage"}  # fmt: skip
         assert attempt["cached"] is True and attempt["constrained"] is False
+        # a backend that says nothing about the call: recorded as unknown, not invented
+        assert attempt["request"] is None and attempt["usage"] is None
     assert [a["round"] for a in info["attempts"]] == [0, 1]
+    assert info["usage"] == {
+        "queries": 0, "cached": 2, "prompt_tokens": 0, "completion_tokens": 0
+    }  # fmt: skip
+    assert "messages" not in info  # not a chat model
 
 
 @pytest.mark.parametrize("name", LLM_METHODS)

@@ -23,15 +23,28 @@ Constrained decoding: when the model accepts grammars (``model.accepts_grammar``
 request carries the method's reply grammar (GBNF, `icpi.methods.prompt.reply_grammar`);
 the reply is parsed as strictly as any other.
 
-Each attempt's record: ``reply`` (text, bounded to `REPLY_RECORD_LIMIT` characters; None
-when the backend gave no text), ``parse_error`` (None when it parsed), ``temperature``,
-``seed``, ``round``, ``constrained`` (a grammar was sent), ``cached`` (served from a
-response cache, `Completion.cached`) and ``value`` (the parsed numbers, or None).
+Each attempt's record: ``reply`` (the raw reply text, bounded to `REPLY_RECORD_LIMIT`
+characters; None when the backend gave no text), ``parse_error`` (None when it parsed),
+``temperature``, ``seed``, ``round``, ``constrained`` (a grammar was sent), ``cached`` (served
+from a response cache, `Completion.cached`), ``value`` (the parsed numbers, or None) and what
+the backend said (`icpi.llm.Completion`; null where it does not say): ``api`` ("chat" or
+"completions"), ``request`` (the exact JSON body sent -- for a cached reply, the body it
+answers -- without the prompt, which every attempt of a proposal shares: raw completion's
+``prompt`` is the proposal's ``prompt``, chat's ``messages`` are the proposal's
+``messages``), ``finish_reason``, ``system_fingerprint`` and ``usage`` (token counts as the
+server reported them; for a cached reply, those of the call that produced it).
+
+A proposal's record (`Answer.record`) holds the attempts and, for a chat model, ``messages``
+(the chat messages every attempt sent: an optional system message and the prompt, byte for
+byte, as the user message), and ``usage``: what the proposal cost, ``queries`` (attempts the
+model answered), ``cached`` (attempts served from the cache, which cost nothing),
+``prompt_tokens`` and ``completion_tokens`` (summed over the queries; null when a query's
+backend reported no counts).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -101,6 +114,10 @@ class AttemptSettings:
             raise MethodError("LLM method settings need " + "; ".join(problems))
 
 
+#: the body keys that carry the prompt (recorded once per proposal, not per attempt)
+PROMPT_KEYS = ("prompt", "messages")
+
+
 @dataclass
 class Answer:
     """What one proposal's rounds of requests gave."""
@@ -110,19 +127,36 @@ class Answer:
     attempts: list[dict] = field(default_factory=list)
     #: rounds whose answer re-proposed an executed policy
     repeats: list[int] = field(default_factory=list)
+    #: the chat messages the attempts sent (None for raw completion)
+    messages: list | None = None
 
     @property
     def fallback(self) -> bool:
         return self.value is None
 
+    def usage(self) -> dict:
+        """What the proposal cost: queries answered by the model, replies served from the
+        cache, and the tokens of the queries (None when one of them reported none)."""
+        queries = [a for a in self.attempts if not a["cached"]]
+        totals: dict = {"queries": len(queries), "cached": len(self.attempts) - len(queries)}
+        for name in ("prompt_tokens", "completion_tokens"):
+            counts = [(a.get("usage") or {}).get(name) for a in queries]
+            known = all(isinstance(c, int) and not isinstance(c, bool) for c in counts)
+            totals[name] = sum(counts) if known else None
+        return totals
+
     def record(self) -> dict:
         """The JSON-serialisable part of a proposal's info that describes the requests."""
-        return {
+        record = {
             "attempts": self.attempts,
             "n_attempts": len(self.attempts),
             "repeats": self.repeats,
             "fallback": self.fallback,
+            "usage": self.usage(),
         }
+        if self.messages is not None:
+            record["messages"] = self.messages
+        return record
 
 
 def attempt_seed(seed: int, n_history: int, attempt: int) -> int:
@@ -174,7 +208,12 @@ def ask(
                 seed=attempt_seed(seed, n_history, attempt),
                 grammar=grammar if constrained else None,
             )
-            record, value = _attempt(model, request, parse, round_, constrained)
+            record, value, messages = _attempt(model, request, parse, round_, constrained)
+            if messages is not None:
+                if answer.messages is None:
+                    answer.messages = messages
+                elif messages != answer.messages:  # never expected: keep them with the attempt
+                    record["request"] = {**(record["request"] or {}), "messages": messages}
             answer.attempts.append(record)
             attempt += 1
             if value is not None:
@@ -196,11 +235,16 @@ def _attempt(
     parse: Callable[[object], np.ndarray],
     round_: int,
     constrained: bool,
-) -> tuple[dict, np.ndarray | None]:
+) -> tuple[dict, np.ndarray | None, list | None]:
+    """(the attempt's record, its parsed value or None, the chat messages it sent or None)."""
     completion = model.generate(request)
     # a backend that returns something else than a Completion (or a Completion whose text is
     # not a str) gave a malformed reply: parse refuses it below, and it is recorded as such
     text = getattr(completion, "text", completion)
+    body = getattr(completion, "request", None)
+    body = dict(body) if isinstance(body, Mapping) else None
+    messages = body.get("messages") if body is not None else None
+    usage = getattr(completion, "usage", None)
     record = {
         "reply": _bounded(text) if isinstance(text, str) else None,
         "parse_error": None,
@@ -210,14 +254,21 @@ def _attempt(
         "constrained": constrained,
         "cached": bool(getattr(completion, "cached", False)),
         "value": None,
+        "api": getattr(completion, "api", None),
+        "request": None
+        if body is None
+        else {k: v for k, v in body.items() if k not in PROMPT_KEYS},
+        "finish_reason": getattr(completion, "finish_reason", None),
+        "system_fingerprint": getattr(completion, "system_fingerprint", None),
+        "usage": dict(usage) if isinstance(usage, Mapping) else None,
     }
     try:
         value = np.asarray(parse(text), dtype=float)
     except ReplyError as exc:
         record["parse_error"] = str(exc)
-        return record, None
+        return record, None, messages
     record["value"] = [float(x) for x in value]
-    return record, value
+    return record, value, messages
 
 
 def _bounded(text: str) -> str:
