@@ -80,20 +80,21 @@ def server():
     s.close()
 
 
-def benchmark(server, out, *extra):
+def benchmark(server, out, *extra, prefix="openai-text"):
     return invoke(
         "benchmark", "-t", "slide", "-m", "icpi", "--instances", "1", "--first-instance", "7",
-        "--iterations", "2", "--model", f"openai:gemma@{server.url}", "--out", out, *extra,
+        "--iterations", "2", "--model", f"{prefix}:gemma@{server.url}", "--out", out, *extra,
     )  # fmt: skip
 
 
-def test_an_identical_rerun_into_a_new_folder_asks_the_model_nothing(server, tmp_path):
+@pytest.mark.parametrize("prefix", ["openai-text", "openai"])
+def test_an_identical_rerun_into_a_new_folder_asks_the_model_nothing(server, tmp_path, prefix):
     cache = tmp_path / "cache"
-    first = benchmark(server, tmp_path / "a", "--cache", cache)
+    first = benchmark(server, tmp_path / "a", "--cache", cache, prefix=prefix)
     assert first.exit_code == 0, first.output
     asked = completions(server)
     assert asked >= 2
-    second = benchmark(server, tmp_path / "b", "--cache", cache)
+    second = benchmark(server, tmp_path / "b", "--cache", cache, prefix=prefix)
     assert second.exit_code == 0, second.output
     assert completions(server) == asked  # 0 model calls
     a, b = records(tmp_path / "a"), records(tmp_path / "b")
@@ -101,11 +102,18 @@ def test_an_identical_rerun_into_a_new_folder_asks_the_model_nothing(server, tmp
     attempts_b = [att for r in b if r["proposal"] for att in r["proposal"]["attempts"]]
     assert [x["cached"] for x in attempts_b] == [True] * len(attempts_b)
     assert not any(x["cached"] for x in attempts_a[:1])
-    for rows in (a, b):  # the same records but for the cached flags
+    # what the proposals cost: the rerun made no query and spent no token
+    usage_b = [r["proposal"]["usage"] for r in b if r["proposal"]]
+    assert {u["queries"] for u in usage_b} == {0} and {u["prompt_tokens"] for u in usage_b} == {0}
+    assert sum(r["proposal"]["usage"]["queries"] for r in a if r["proposal"]) == asked
+    for rows in (a, b):  # the same records but for the cached flags and the costs
         for r in rows:
+            (r["proposal"] or {}).pop("usage", None)
             for att in (r["proposal"] or {}).get("attempts", []):
                 att.pop("cached")
-    assert a == b
+    assert a == b  # the stored finish_reason, usage and fingerprint come back with the reply
+    api = "chat" if prefix == "openai" else "completions"
+    assert {r["api"] for r in b if r["method"] == "icpi"} == {api}
     config = json.loads((tmp_path / "b" / "config.json").read_text())
     assert config["constrain"] == "auto"
 

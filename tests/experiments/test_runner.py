@@ -247,7 +247,8 @@ def test_config_records_what_was_run(tmp_path):
     assert config["methods"] == ["halfway", "noisy", "fake-llm"]
     assert config["instances"] == [0, 1] and config["iterations"] == 2
     assert config["models"] == ["fake"] and config["icpi_version"]
-    assert config["options"] == {} and config["format"] == 2
+    assert config["options"] == {} and config["format"] == 3
+    assert config["system"] is None and config["omit_params"] == []
     assert config["cost_units"] == {"fake": "m"}
     assert config["datasets"]["fake"]["training_instances"] == 2
 

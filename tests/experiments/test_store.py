@@ -249,6 +249,56 @@ def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
     assert strip(read_results(folder)) == strip(read_results(run))
 
 
+def test_a_format2_folder_reads_its_openai_models_as_raw_completion_and_resumes(tmp_path):
+    # before chat existed, openai:MODEL was raw completion; a folder of then must resume with
+    # the API it used (openai-text:) and not switch to chat
+    raw = "openai-text:m@http://127.0.0.1:9/v1"
+
+    def llm_plans():
+        return [TaskPlan(task=FakeTask(), methods={"halfway": HalfwayMethod(),
+                                                   "fake-llm": FakeLLMMethod()},
+                         models=(raw,), model_options={"constrain": "off"})]  # fmt: skip
+
+    fresh = tmp_path / "fresh"
+    run_benchmark(llm_plans(), instances=[0, 1], iterations=3, out=fresh)
+    new_records = read_results(fresh)
+    assert {r["api"] for r in new_records if r["model"]} == {"completions"}
+    assert {r["format"] for r in new_records} == {3}
+    # the same folder as format 2 wrote it: "openai:" for the raw model, no api, no format
+    old = tmp_path / "old"
+    old.mkdir()
+    config = json.loads((fresh / "config.json").read_text())
+    config |= {"format": 2, "models": ["openai:m@http://127.0.0.1:9/v1"]}
+    del config["system"], config["omit_params"]
+    (old / "config.json").write_text(json.dumps(config))
+    lines = []
+    for record in new_records[:5]:  # stopped part-way
+        record = {k: v for k, v in record.items() if k not in ("api", "format")}
+        if record["model"]:
+            record["model"] = "openai:m@http://127.0.0.1:9/v1"
+        lines.append(dump_line(record))
+    (old / "results.jsonl").write_text("".join(line + "\n" for line in lines))
+    assert read_config(old)["models"] == [raw]
+    assert read_config(old)["system"] is None and read_config(old)["omit_params"] == []
+    upgraded = read_results(old)
+    assert {r["model"] for r in upgraded if r["model"]} == {raw}
+    assert [r["api"] for r in upgraded] == [r["api"] for r in new_records[:5]]
+    run_benchmark(llm_plans(), instances=[0, 1], iterations=3, out=old)  # resumes, no mismatch
+    assert (old / "results.jsonl").read_text().splitlines()[:5] == lines
+
+    def key(r):
+        return (r["method"], r["instance"], r["iteration"])
+
+    def strip(records):
+        return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in records), key=key)
+
+    assert strip(read_results(old)) == strip(new_records)
+    # a format-3 folder's openai: is chat and stays so
+    config["format"], config["models"] = 3, ["openai:m@http://127.0.0.1:9/v1"]
+    (old / "config.json").write_text(json.dumps(config))
+    assert read_config(old)["models"] == ["openai:m@http://127.0.0.1:9/v1"]
+
+
 def test_the_docstring_tables_come_from_the_schema():
     import icpi.experiments.store as store
 
@@ -287,6 +337,8 @@ RECORDS = st.fixed_dictionaries(
         "rollout_info": st.none() | st.dictionaries(st.text(max_size=5), st.integers(), max_size=3),
         "states": st.none() | st.lists(VEC, min_size=1, max_size=3),
         "times": st.none() | VEC,
+        "api": st.none() | st.sampled_from(["chat", "completions"]),
+        "format": st.just(3),
         "propose_s": st.floats(0, 1e6),
         "rollout_s": st.floats(0, 1e6),
         "time": st.text(max_size=25),

@@ -72,6 +72,8 @@ def make_config(
         "models": models,
         "options": options,
         "constrain": _constrain(plans),
+        "system": _shared_option(plans, "system", None),
+        "omit_params": sorted(_shared_option(plans, "omit", ()) or ()),
         "instances": [int(s) for s in instances],
         "iterations": int(iterations),
         "icpi_version": icpi_version(),
@@ -96,6 +98,17 @@ def _constrain(plans: Sequence[TaskPlan]) -> str:
     if len(values) != 1:
         raise RunnerError(f"the plans of one run disagree on constrain: {sorted(values)}")
     return values.pop()
+
+
+def _shared_option(plans: Sequence[TaskPlan], name: str, default: Any) -> Any:
+    """A ``make_model`` option every plan shares (`default` when none gives it)."""
+    values = {
+        repr(p.model_options.get(name, default)): p.model_options.get(name, default) for p in plans
+    }
+    if len(values) > 1:
+        raise RunnerError(f"the plans of one run disagree on {name}: {sorted(values)}")
+    value = next(iter(values.values()), default)
+    return list(value) if isinstance(value, tuple | list | set | frozenset) else value
 
 
 def config_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from icpi.errors import IcpiError
-from icpi.experiments.store import to_jsonable, utc_now
+from icpi.experiments.store import FORMAT, to_jsonable, utc_now
 from icpi.methods.base import Method
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
@@ -71,6 +71,19 @@ def _same(a: Any, b: Any) -> bool:
     return to_jsonable(a) == to_jsonable(b)
 
 
+def _spec_api(spec: str | None) -> str | None:
+    """The API a model spec selects ("chat", "completions"); None without a model or for a
+    spec that names no API (a model built by a custom factory)."""
+    if spec is None:
+        return None
+    from icpi.llm import LLMError, spec_api
+
+    try:
+        return spec_api(spec)
+    except LLMError:
+        return None
+
+
 def episode_finished(records: Sequence[Mapping[str, Any]], iterations: int) -> bool:
     """An episode is finished when iteration K is recorded or its last rollout failed."""
     if not records:
@@ -99,6 +112,7 @@ class RunningEpisode:
         self.seed = seed
         self.iterations = iterations
         self.model = model if method.uses_llm else None
+        self.api = _spec_api(self.model)
         self.instance = task.sample(seed)
         self.history: list[Rollout] = []
         self.best_cost: float | None = None
@@ -246,6 +260,8 @@ class RunningEpisode:
             "rollout_info": dict(rollout.info) if rollout is not None else None,
             "states": rollout.states if keep_states else None,
             "times": rollout.times if keep_states else None,
+            "api": self.api,
+            "format": FORMAT,
             "propose_s": propose_s,
             "rollout_s": rollout_s,
             "time": utc_now(),

@@ -17,14 +17,22 @@ key, a value of the wrong type, a line that is not a JSON object or a float that
 cannot hold (NaN) is one :class:`StoreError` naming the file, the line and the key. Keys the
 schema does not know are kept as they are.
 
-Formats. Format 2 (this version) gives each record the method's own request
-(``requested_theta``, ``clipped``) and, beside it, what the rollout was handed
-(``rollout_requested_theta``, ``rollout_clipped``). Format 1 (the first release) had only
-``requested_theta`` and ``clipped``, and they described the rollout's input; a format-1
-record is read as format 2 with the method's request taken from its ``proposal`` info
-(``requested_theta``, recorded by every method that clips its own request) when there is
-one. A format-1 config had one ``model`` instead of ``models`` and no ``options``. Old run
-folders are read (and resumed) through these rules; nothing is rewritten.
+Formats. Format 3 (this version) came with chat models: the spec ``openai:MODEL`` now
+selects the chat API and ``openai-text:MODEL`` raw completion, each record says which API its
+model was asked through (``api``), and the config records the chat system message
+(``system``) and the request parameters never sent (``omit_params``). In formats 1 and 2
+``openai:MODEL`` was raw completion: their configs and records read it as
+``openai-text:MODEL`` (and ``api`` as "completions" for every model), so an old folder resumes
+with the API it used and its report names it; they had no system message and omitted
+nothing. Format 2 gave each record the method's own request (``requested_theta``,
+``clipped``) and, beside it, what the rollout was handed (``rollout_requested_theta``,
+``rollout_clipped``). Format 1 (the first release) had only ``requested_theta`` and
+``clipped``, and they described the rollout's input; a format-1 record is read with the
+method's request taken from its ``proposal`` info (``requested_theta``, recorded by every
+method that clips its own request) when there is one. A format-1 config had one ``model``
+instead of ``models`` and no ``options``. Old run folders are read (and resumed) through these
+rules; nothing is rewritten (records appended on resume are format 3, and a reader tells them
+apart by their ``api`` key).
 
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
 that was written, bit for bit (resume relies on this). The file is strict JSON: a
@@ -64,7 +72,9 @@ from icpi.errors import InputError
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.jsonl"
 #: the record and config format written by this version (see the module docstring)
-FORMAT = 2
+FORMAT = 3
+#: spec prefixes renamed in format 3: before it, ``openai:`` was raw completion
+RENAMED_SPEC_PREFIXES = {"openai:": "openai-text:"}
 
 
 class StoreError(InputError):
@@ -136,6 +146,7 @@ PATH_MAP = Kind("{str: str | null}", _dict_of(lambda x: x is None or isinstance(
 OBJECT_MAP = Kind("{str: object | null}", _dict_of(lambda x: x is None or isinstance(x, dict)))
 OPTIONS = Kind("{str: {str: value}}", _dict_of(lambda x: isinstance(x, dict)))
 CONSTRAIN = Kind('"auto" | "on" | "off"', lambda v: v in ("auto", "on", "off"))
+API = Kind('"chat" | "completions"', lambda v: v in ("chat", "completions"))
 
 
 @dataclass(frozen=True)
@@ -218,6 +229,21 @@ RECORD_SCHEMA: tuple[Field, ...] = (
         since=2,
     ),
     Field("times", VECTOR | NULL, "the times of ``states`` (s), when they are kept", since=2),
+    Field(
+        "api",
+        API | NULL,
+        'the API the model was asked through: "chat" (``openai:``) or "completions" (raw: '
+        "``embedded``, ``openai-text:``); null for methods without a model (and models of a "
+        "custom factory, whose spec names no API)",
+        since=3,
+    ),
+    Field(
+        "format",
+        Kind("3", lambda v: _is_int(v) and v == 3),
+        "the record's format; absent before format 3 (a reader tells formats 1 and 2 apart by "
+        "their keys)",
+        since=3,
+    ),
     Field("propose_s", SECONDS, "wall time of the proposal (s); 0 at iteration 0"),
     Field("rollout_s", SECONDS, "wall time of the rollout (s)"),
     Field("time", STR, "UTC ISO 8601 time the record was written"),
@@ -248,6 +274,20 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         "grammar-constrained LLM replies (``--constrain``: auto, on, off); a folder written "
         'before the key existed reads as "off"',
         since=2,
+        required=False,
+    ),
+    Field(
+        "system",
+        STR | NULL,
+        "the system message chat models get before every prompt (``--system``); null: none",
+        since=3,
+        required=False,
+    ),
+    Field(
+        "omit_params",
+        MAYBE_NAMES,
+        "request parameters never sent to endpoint models (``--omit-param``), sorted",
+        since=3,
         required=False,
     ),
     Field("instances", SEEDS, "seeds of the held-out instances"),
@@ -332,18 +372,43 @@ def check_fields(
 
 
 def record_format(record: Mapping[str, Any]) -> int:
-    """2 when a record holds any key that format 2 added, else 1."""
-    return FORMAT if any(f.since == 2 and f.name in record for f in RECORD_SCHEMA) else 1
+    """The newest format whose added keys the record holds (1 when it holds none); a record
+    of format 3 and later also says its format."""
+    return max([1, *(f.since for f in RECORD_SCHEMA if f.name in record)])
 
 
 def check_record(where: str, record: Any) -> dict:
     """A record read from a file, checked against :data:`RECORD_SCHEMA` and given in the
-    current format (a format-1 record is upgraded, see the module docstring)."""
+    current format (an older record is upgraded, see the module docstring)."""
     if not isinstance(record, dict):
         raise StoreError(f"{where}: is not a JSON object but {type(record).__name__}")
     fmt = record_format(record)
     check_fields(where, record, RECORD_SCHEMA, fmt)
-    return _upgrade_record(record) if fmt == 1 else record
+    if fmt == 1:
+        record = _upgrade_record(record)
+    if fmt <= 2:
+        record = _upgrade_record_2(record)
+    return record
+
+
+def renamed_spec(spec: str) -> str:
+    """A model spec of a format 1 or 2 folder in format 3 (``openai:`` -> ``openai-text:``)."""
+    for old, new in RENAMED_SPEC_PREFIXES.items():
+        if spec.startswith(old):
+            return new + spec[len(old) :]
+    return spec
+
+
+def _upgrade_record_2(old: Mapping[str, Any]) -> dict:
+    """A format-2 record in format 3: every model of those formats was asked through raw
+    completion, and ``openai:`` named it."""
+    record = dict(old)
+    model = record.get("model")
+    record["model"] = renamed_spec(model) if isinstance(model, str) else model
+    record["api"] = None if model is None else "completions"
+    record["format"] = FORMAT
+    ordered = {name: record[name] for name in RECORD_FIELDS}
+    return ordered | {k: v for k, v in record.items() if k not in ordered}
 
 
 def _upgrade_record(old: Mapping[str, Any]) -> dict:
@@ -361,7 +426,7 @@ def _upgrade_record(old: Mapping[str, Any]) -> dict:
     )
     record["states"] = None
     record["times"] = None
-    ordered = {name: record[name] for name in RECORD_FIELDS}
+    ordered = {name: record[name] for name in RECORD_FIELDS if name in record}
     return ordered | {k: v for k, v in record.items() if k not in ordered}
 
 
@@ -386,9 +451,12 @@ def check_config(where: str, config: Any) -> dict:
             raise StoreError(f"{where}: key 'model' must be str | null, got {_shown(model)}")
         config = {k: v for k, v in config.items() if k != "model"}
         config |= {"format": 1, "models": [model] if model is not None else [], "options": {}}
-    check_fields(where, config, CONFIG_SCHEMA)
+    check_fields(where, config, CONFIG_SCHEMA, min(int(fmt), FORMAT))
     if "constrain" not in config:  # written before constrained decoding: no grammars were sent
         config = {**config, "constrain": "off"}
+    if fmt <= 2:  # before chat: openai: was raw completion; no system message, nothing omitted
+        config = {**config, "models": [renamed_spec(m) for m in config["models"]]}
+    config = {"system": None, "omit_params": [], **config}
     return config
 
 
