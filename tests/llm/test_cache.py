@@ -218,3 +218,82 @@ def test_several_processes_writing_at_once_agree_on_every_reply(tmp_path):
         assert len(answers) == 1  # the first reply stored wins, and everybody returns it
         (answer,) = answers
         assert answer.endswith(f":{i}") and answer.split(":")[0] in {"p0", "p1", "p2", "p3"}
+
+
+# ----------------------------------------------------------------------------- chat and format
+
+
+def format1_key(identity, request):
+    """The key as icpi computed it before chat existed (cache format 1)."""
+    import hashlib
+
+    greedy = request.temperature <= 0
+    payload = {
+        "format": 1,
+        "model": identity,
+        "prompt": request.prompt,
+        "stop": list(request.stop),
+        "max_tokens": int(request.max_tokens),
+        "temperature": 0.0 if greedy else float(request.temperature),
+        "seed": 0 if greedy else int(request.seed),
+        "grammar": request.grammar,
+    }
+    text = json.dumps(payload, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_chat_keys_hold_the_api_and_the_messages_and_raw_keys_are_unchanged():
+    raw = request_key(IDENTITY, REQUEST)
+    assert raw == format1_key(IDENTITY, REQUEST)  # replies cached before chat stay valid
+    user = [{"role": "user", "content": REQUEST.prompt}]
+    chat = request_key(IDENTITY, REQUEST, api="chat", messages=user)
+    system = [{"role": "system", "content": "Be brief."}, *user]
+    keys = {raw, chat, request_key(IDENTITY, REQUEST, api="chat", messages=system)}
+    assert len(keys) == 3
+    with pytest.raises(CacheError, match="needs the messages"):
+        request_key(IDENTITY, REQUEST, api="chat")
+
+
+def test_a_chat_rerun_is_served_from_the_cache_with_its_details(tmp_path):
+    server = FakeServer()
+    try:
+        spec = f"openai:gemma@{server.url}"
+        first = make_model(spec, cache=tmp_path, retries=0).generate(REQUEST)
+        again = make_model(spec, cache=tmp_path, retries=0).generate(REQUEST)
+        other = make_model(spec, cache=tmp_path, retries=0, system="Be brief.").generate(REQUEST)
+        raw = make_model(f"openai-text:gemma@{server.url}", cache=tmp_path).generate(REQUEST)
+    finally:
+        server.close()
+    posts = [r for r in server.requests if r.get("method") != "GET"]
+    assert [r["path"] for r in posts] == ["/v1/chat/completions"] * 2 + ["/v1/completions"]
+    assert first.cached is False and again.cached is True and other.cached is False
+    assert raw.cached is False  # the same prompt through the other API is another question
+    assert again.text == first.text and again.usage == first.usage
+    assert again.finish_reason == "stop" and again.system_fingerprint == "fp_fake"
+    assert again.request == first.request and again.request["messages"][0]["role"] == "user"
+    assert again.api == "chat" and again.timings is None
+    assert cache_info(tmp_path).entries == 3
+
+
+def test_a_format1_cache_is_migrated_and_its_replies_still_served(tmp_path):
+    path = tmp_path / CACHE_FILE
+    with sqlite3.connect(path) as db:  # the layout icpi wrote before chat existed
+        db.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        db.execute("INSERT INTO meta VALUES ('format', '1')")
+        db.execute(
+            "CREATE TABLE replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
+            "reply TEXT NOT NULL, created TEXT NOT NULL)"
+        )
+        key = format1_key(CountingModel().cache_identity(), REQUEST)
+        db.execute("INSERT INTO replies VALUES (?, 'counting', 'old reply', 'then')", (key,))
+    inner = CountingModel()
+    served = CachedModel(inner, ResponseCache(tmp_path)).generate(REQUEST)
+    assert (served.text, served.cached, served.usage) == ("old reply", True, None)
+    assert inner.calls == 0
+    with sqlite3.connect(path) as db:
+        assert db.execute("SELECT value FROM meta").fetchone() == ("2",)
+        columns = [row[1] for row in db.execute("PRAGMA table_info(replies)")]
+    assert columns == ["key", "model", "reply", "created", "details"]
+    ResponseCache(tmp_path).close()  # opening a migrated file again changes nothing
+    fresh = CachedModel(inner, ResponseCache(tmp_path)).generate(replace(REQUEST, prompt="new"))
+    assert fresh.cached is False and inner.calls == 1
