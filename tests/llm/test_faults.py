@@ -56,7 +56,9 @@ def test_a_transient_fault_is_retried_and_gives_the_real_reply(upstream, proxy, 
 
 def test_a_hanging_server_times_out_and_the_retry_gets_the_reply(upstream, proxy):
     proxy.start().faults = ["hang"]
-    timeout = max(3.0, 10 * upstream[2])  # room for the real answer on a busy machine
+    # room for the real answer on a busy machine, below the 120 s after which the proxy's
+    # hang gives up and closes the connection (which would end the wait early)
+    timeout = min(max(3.0, 10 * upstream[2]), 100.0)
     started = time.monotonic()
     assert client(proxy, timeout=timeout).generate(REQUEST).text == upstream[1]
     assert time.monotonic() - started >= timeout and posts(proxy) == ["hang", "forward"]
