@@ -104,3 +104,63 @@ def test_free_text_replies_cost_about_two_queries_per_proposal():
     unconstrained = estimate.estimate(free, instances=[0], iterations=4, models=["embedded"])
     assert by_key(constrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 1.3)
     assert by_key(unconstrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 2.0)
+
+
+# --------------------------------------------------- tokens and cost, against a real run
+
+
+def test_the_dry_run_s_counts_match_a_run_on_a_fake_openai(tmp_path, monkeypatch):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "llm"))
+    from fake_openai import FakeOpenAI
+
+    from icpi.experiments import build_plans, read_results, run_benchmark
+    from icpi.experiments.prices import Price
+
+    fake = FakeOpenAI()
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test")
+    spec = f"openai:gpt-4o@{fake.url}"
+    methods = ["icpi", "icsi", "in-weights", "knn-5"]
+    seeds, k = [0, 1], 4
+    try:
+        plans = build_plans(["slide"], methods, models=[spec], model_options={"cache": False})
+        predicted = estimate.estimate(
+            plans, instances=seeds, iterations=k, models=[spec], measure=False,
+            prices={"gpt-4o": Price(2.5, 10.0)},
+        )  # fmt: skip
+        run_benchmark(plans, instances=seeds, iterations=k, out=tmp_path)
+    finally:
+        fake.close()
+    records = read_results(tmp_path)
+    lines = {line.method: line for line in predicted.lines}
+    for method in ("icpi", "icsi", "in-weights"):
+        mine = [r["proposal"] for r in records if r["method"] == method and r["proposal"]]
+        line = lines[method]
+        queries = sum(p["usage"]["queries"] for p in mine)
+        # proposals exactly; queries within the dry run's bounds
+        assert line.proposals == len(mine) == len(seeds) * k
+        assert line.queries_low <= queries <= line.queries_high
+        # the prompts the dry run built cost what the real prompts cost (the fake counts
+        # what it was sent with gpt-4o's own encoding): per first query of each proposal
+        sent = sum(p["attempts"][0]["usage"]["prompt_tokens"] for p in mine)
+        assert line.prompt_tokens == pytest.approx(sent, rel=0.03), method
+        assert line.token_source == "exact (o200k_base)"
+        reply = line.output_tokens / line.queries
+        real = [a["usage"]["completion_tokens"] for p in mine for a in p["attempts"]]
+        assert reply == pytest.approx(sum(real) / len(real), rel=0.25), method
+        assert line.cost() == pytest.approx(
+            (line.input_tokens * 2.5 + line.output_tokens * 10.0) / 1e6
+        )
+    assert lines["knn-5"].input_tokens is None and lines["knn-5"].queries == 0
+    # resuming: what is left of a stopped run is counted from its records
+    stopped = [r for r in records if not (r["instance"] == 1 and r["iteration"] > 1)]
+    left = estimate.estimate(
+        plans, instances=seeds, iterations=k, models=[spec], existing=stopped, measure=False
+    )
+    icsi = {line.method: line for line in left.lines}["icsi"]
+    assert icsi.proposals == k - 1  # instance 1 stopped after its first proposal
+    recorded = [len(p["attempts"]) for r in stopped if r["method"] == "icsi"
+                for p in [r["proposal"]] if p]  # fmt: skip
+    assert icsi.queries == pytest.approx((k - 1) * sum(recorded) / len(recorded))
