@@ -35,9 +35,12 @@ from __future__ import annotations
 import os
 
 from icpi.llm.base import APIS, Completion, CompletionRequest, LanguageModel, LLMError
+from icpi.llm.cache import CACHE_FILE, cache_info, clear_cache, default_cache_dir
+from icpi.llm.lazy import LazyModel
 
 __all__ = [
     "APIS",
+    "CACHE_FILE",
     "CONSTRAIN_MODES",
     "DEFAULT_CONSTRAIN",
     "DEFAULT_SPEC",
@@ -45,7 +48,11 @@ __all__ = [
     "CompletionRequest",
     "LLMError",
     "LanguageModel",
+    "LazyModel",
     "SPEC_FORMS",
+    "cache_info",
+    "clear_cache",
+    "default_cache_dir",
     "make_model",
     "spec_api",
     "spec_model_name",
