@@ -69,8 +69,9 @@ Iterations = Annotated[int | None, Opt(help="Iterations K after theta_0 (default
     "preset's).")]
 Methods = Annotated[list[str] | None, Opt("--methods", "-m", help="Methods, comma-separated "
     "(default: all).")]
-Models = Annotated[list[str] | None, Opt(help="LLM spec: embedded (default) | openai:MODEL | "
-    "openai:MODEL@URL. Repeat it to run every LLM method once per model on the same instances.")]
+Models = Annotated[list[str] | None, Opt(help="LLM spec: embedded (default) | openai:MODEL "
+    "(chat) | openai:MODEL@URL | openai-text:MODEL[@URL] (raw completion). Repeat it to run "
+    "every LLM method once per model on the same instances.")]
 MethodOptions = Annotated[list[str] | None, Opt(help="Method option NAME=VALUE (every method that "
     "has it) or METHOD:NAME=VALUE, read by the option's type; `icpi methods NAME` lists them "
     "(repeatable).")]
@@ -78,8 +79,8 @@ Preset = Annotated[str | None, Opt(help="quickstart | paper | ablations; other o
     "it.")]
 Datasets = Annotated[list[Path] | None, Opt(help="Dataset file to use for the task it was built "
     "for (repeatable).")]
-DryRun = Annotated[bool, Opt("--dry-run", help="Print the rollouts, LLM queries and estimated "
-    "time; run nothing.")]
+DryRun = Annotated[bool, Opt("--dry-run", help="Print the rollouts, LLM queries, tokens, cost "
+    "and estimated time; run nothing.")]
 Workers = Annotated[int, Opt(help="Episodes at once in N worker processes (with --ray: N CPUs of "
     "a local instance, N episodes at once).")]
 Ray = Annotated[str | None, Opt(metavar="[ADDRESS]", help="Run episodes as Ray tasks: on the "
@@ -96,6 +97,18 @@ RequestTimeout = Annotated[float | None, Opt(help="Seconds an endpoint request m
     "is retried (60).")]
 RequestRetries = Annotated[int | None, Opt(help="Retries of a failed endpoint request, with "
     "backoff (4).")]
+System = Annotated[str | None, Opt(help="System message chat models get before every prompt "
+    "(default: none; the prompt is one user message). Recorded in config.json.")]
+OmitParams = Annotated[list[str] | None, Opt("--omit-param", help="A request parameter never "
+    "sent (temperature, top_p, seed, stop, max_tokens, max_completion_tokens), for models that "
+    "refuse it; recorded in config.json (repeatable).")]
+Prices = Annotated[list[str] | None, Opt("--price", help="MODEL=IN,OUT: US dollars per million "
+    "input and output tokens, e.g. gpt-4o=2.50,10.00, for the cost in the report and the dry "
+    "run (repeatable; no price is built in).")]
+PricesFile = Annotated[Path | None, Opt("--prices", help="A .toml or .json file of prices: "
+    "[MODEL] input = IN, output = OUT (dollars per million tokens).")]
+QueryLatency = Annotated[float | None, Opt(help="--dry-run: seconds one endpoint query takes "
+    "(default 1.5, a guess).")]
 ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
     '"COMMAND" that executes a rollout, or manual.')]
 # report, figure qualitative
@@ -126,8 +139,8 @@ ShowTask = Annotated[str | None, Opt("--task", "-t", help="Show the shipped data
 Goal = Annotated[str | None, Opt(help="Goal, task units: U,V pixels for the roll tasks.")]
 ImproveExecutor = Annotated[str | None, Opt(help='Real tasks: "COMMAND" that executes a rollout, '
     "or manual.")]
-Model = Annotated[str | None, Opt(help="LLM spec: embedded (default), openai:MODEL or "
-    "openai:MODEL@URL.")]
+Model = Annotated[str | None, Opt(help="LLM spec: embedded (default), openai:MODEL[@URL] "
+    "(chat) or openai-text:MODEL[@URL] (raw completion).")]
 Dataset = Annotated[Path | None, Opt(help="Dataset file (default: the task's shipped one).")]
 CollectExecutor = Annotated[str, Opt(help='"COMMAND" that executes a rollout on the robot, or '
     "manual.")]
@@ -295,11 +308,17 @@ def benchmark_command(
     no_cache: NoCache = False,
     request_timeout: RequestTimeout = None,
     request_retries: RequestRetries = None,
+    system: System = None,
+    omit_param: OmitParams = None,
+    price: Prices = None,
+    prices: PricesFile = None,
+    query_latency: QueryLatency = None,
     executor_command: ExecutorCommand = None,
     executor_timeout: ExecutorTimeout = None,
 ) -> None:
     """Run methods on held-out task instances for K iterations; resumable (see --out)."""
     from icpi import experiments as ex
+    from icpi.errors import InputError
 
     with user_errors():
         settings = ex.resolve_benchmark(
@@ -307,15 +326,20 @@ def benchmark_command(
             first_instance=first_instance, iterations=iterations, models=model or (),
             options=option or (), out=out, preset=preset, datasets=dataset or (),
             constrain=constrain, cache=cache, no_cache=no_cache, request_timeout=request_timeout,
-            request_retries=request_retries, notify=say,
+            request_retries=request_retries, system=system, omit_params=omit_param or (),
+            notify=say,
         )  # fmt: skip
+        costs = ex.gather_prices(price or (), prices)
+        if query_latency is not None and not query_latency > 0:
+            raise InputError(f"--query-latency must be a positive number of seconds, got "
+                             f"{query_latency}")  # fmt: skip
         pool = ex.pool_for(workers=workers, concurrency=concurrency, ray=ray)
         request = settings.plan_request()
         plans = request()
         # a real system's executor lives in this process: its episodes run here, one at a time
         ex.attach_executors([plan.task for plan in plans], executor_command, executor_timeout, pool)
         if dry_run:
-            print_estimate(plans, settings, out)
+            print_estimate(plans, settings, out, costs, query_latency, concurrency)
             return
         if isinstance(pool, ex.SerialPool | ex.ThreadPool):
             load_models(plans)  # the models answer in this process
@@ -327,17 +351,24 @@ def benchmark_command(
             ex.run_benchmark(request, instances=list(settings.seeds), out=folder, pool=pool,
                              iterations=settings.iterations, progress=progress)  # fmt: skip
         say(f"done in {time.perf_counter() - started:.0f} s")
-        print_results(folder)
+        print_results(folder, costs)
 
 
-def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path | None) -> None:
-    """`--dry-run`: the work a benchmark would do (after what `out` holds) and its time."""
+def print_estimate(
+    plans: list[TaskPlan], settings: BenchmarkSettings, out: Path | None,
+    prices: dict | None = None, query_latency: float | None = None, concurrency: int = 1,
+) -> None:  # fmt: skip
+    """`--dry-run`: the work a benchmark would do (after what `out` holds), its tokens, cost
+    and time."""
     from icpi.experiments import estimate_run
 
-    with console.status("timing a rollout of each task ..."):
+    with console.status("timing a rollout of each task, counting the prompts' tokens ..."):
         dry = estimate_run(plans, instances=list(settings.seeds), iterations=settings.iterations,
-                           models=list(settings.models), out=out)  # fmt: skip
+                           models=list(settings.models), out=out, prices=prices,
+                           query_latency=query_latency, concurrency=concurrency)  # fmt: skip
     console.print(dry.table)
+    if dry.method_table is not None:
+        console.print(dry.method_table)
     for line in dry.sources:
         say(line)
     for note in dry.notes:
@@ -346,13 +377,17 @@ def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path
 
 
 @app.command("report")
-def report_command(results: RunResults, out: ReportOut = None) -> None:
-    """Print Table 1 (final best cost, mean (std)), and Table 2 when the run holds ICPI
-    ablations; save them (markdown, CSV, LaTeX) with the convergence plots."""
+def report_command(
+    results: RunResults, out: ReportOut = None, price: Prices = None, prices: PricesFile = None
+) -> None:
+    """Print Table 1 (final best cost, mean (std)), Table 2 when the run holds ICPI
+    ablations, and the LLM queries, tokens and cost per method and model; save them
+    (markdown, CSV, LaTeX) with the convergence plots."""
+    from icpi.experiments import gather_prices
     from icpi.report import write_report
 
     with user_errors():
-        print_report(*write_report(results, out))
+        print_report(*write_report(results, out, gather_prices(price or (), prices)))
 
 
 def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None:
@@ -366,12 +401,12 @@ def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None
     say("saved: " + ", ".join(str(f) for f in files.all()))
 
 
-def print_results(folder: Path) -> None:
-    """Where a finished run's records are, and its report."""
+def print_results(folder: Path, prices: dict | None = None) -> None:
+    """Where a finished run's records are, and its report (costs at `prices`)."""
     from icpi.report import write_report
 
     say(f"results: {folder / 'results.jsonl'}")
-    print_report(*write_report(folder))
+    print_report(*write_report(folder, prices=prices))
 
 
 @figure_app.command("qualitative")

@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "llm"))
 from fault_proxy import FaultProxy  # noqa: E402
 
 from icpi.experiments import (  # noqa: E402
-    ThreadExecutor,
+    ThreadPool,
     build_plans,
     read_results,
     run_benchmark,
@@ -42,7 +42,7 @@ def proxy(local_llm_server):
 def run(url, out, *, cache=False, pool=None, retries=0):
     options = {"cache": cache, "retries": retries, "timeout": 600}
     plans = build_plans(["slide"], METHODS, models=[f"openai:gemma@{url}"], model_options=options)
-    run_benchmark(plans, instances=[1000], iterations=1, out=out, executor=pool)
+    run_benchmark(plans, instances=[1000], iterations=1, out=out, pool=pool)
     return read_results(out)
 
 
@@ -125,6 +125,6 @@ def test_a_run_stopped_by_a_fault_resumes_and_concurrency_changes_nothing(proxy,
     finally:
         proxy.always = None
     resumed = run(proxy.url, tmp_path / "c")
-    together = run(proxy.url, tmp_path / "d", pool=ThreadExecutor(3))
+    together = run(proxy.url, tmp_path / "d", pool=ThreadPool(3))
     assert comparable(resumed) == comparable(records)
     assert comparable(together) == comparable(records)

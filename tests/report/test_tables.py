@@ -194,7 +194,10 @@ def test_write_report_saves_tables_and_both_plots(tmp_path, monkeypatch):
         png = plot.read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
     assert files.plot.read_bytes() != files.plot_log.read_bytes()
-    assert notes == []
+    # the fake LLM method records its attempts but no token usage: counted, and said so
+    assert any("12 queries have no token counts" in n for n in notes), notes
+    assert all("token counts" in n or "no cost without a price" in n for n in notes), notes
+    assert files.usage_csv.read_text().splitlines()[1].startswith("icpi,m,,12,12,0,0,0,12,")
     # a bare results file works too, reports land beside it
     summary2, files2, _ = write_report(tmp_path / "results.jsonl")
     assert files2.plot == files.plot and summary2.rows == summary.rows

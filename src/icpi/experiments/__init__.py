@@ -50,6 +50,7 @@ from icpi.experiments.pools import (
     WorkerLostWarning,
     pool_for,
 )
+from icpi.experiments.prices import Price, PriceError, gather_prices
 from icpi.experiments.progress import BenchmarkProgress, progress_bar
 from icpi.experiments.run import run_benchmark
 from icpi.experiments.settings import (
@@ -79,6 +80,8 @@ __all__ = [
     "LiveEpisode",
     "PlanRequest",
     "Pool",
+    "Price",
+    "PriceError",
     "ProcessPool",
     "RayPool",
     "ResumeError",
@@ -101,6 +104,7 @@ __all__ = [
     "collection_stops",
     "episode_stops",
     "estimate_run",
+    "gather_prices",
     "goal_region",
     "improve_plan",
     "make_config",

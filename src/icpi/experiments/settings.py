@@ -110,6 +110,8 @@ def resolve_benchmark(
     no_cache: bool = False,
     request_timeout: float | None = None,
     request_retries: int | None = None,
+    system: str | None = None,
+    omit_params: Sequence[str] = (),
     notify: Callable[[str], None] = lambda message: None,
 ) -> BenchmarkSettings:
     """The settings of ``icpi benchmark`` from its options (`options`: the ``--option``
@@ -143,6 +145,8 @@ def resolve_benchmark(
         models = models or list(previous["models"])
         parsed = previous["options"] if not options else None
         constrain = constrain or previous["constrain"]
+        system = system if system is not None else previous["system"]
+        omit_params = list(omit_params) or list(previous["omit_params"])
         files = previous["dataset_files"]
         datasets = datasets or [Path(p) for p in files.values() if p]
         if instances is not None and instances != len(seeds):
@@ -162,13 +166,21 @@ def resolve_benchmark(
     if parsed is None:
         run_methods = method_names if method_names is not None else icpi.methods.names()
         parsed = icpi.methods.parse_options(list(options), run_methods)
-    llm = model_options(constrain, cache, no_cache, request_timeout, request_retries)
+    models = list(models or [DEFAULT_MODEL])
+    llm = model_options(
+        constrain, cache, no_cache, request_timeout, request_retries, system, omit_params
+    )
+    if system is not None and not any(_api(m) == "chat" for m in models):
+        raise InputError(
+            f"--system is the system message of chat models (openai:MODEL); none of the models "
+            f"({', '.join(models)}) is asked through chat"
+        )
     return BenchmarkSettings(
         tasks=tuple(task_names),
         methods=tuple(method_names) if method_names is not None else None,
         seeds=tuple(seeds),
         iterations=iterations or DEFAULT_ITERATIONS,
-        models=tuple(models or [DEFAULT_MODEL]),
+        models=tuple(models),
         options=parsed,
         constrain=constrain,
         datasets=tuple(datasets),
@@ -177,15 +189,27 @@ def resolve_benchmark(
     )
 
 
+def _api(spec: str) -> str | None:
+    from icpi.llm import LLMError, spec_api
+
+    try:
+        return spec_api(spec)
+    except LLMError:
+        return None
+
+
 def model_options(
     constrain: str | None,
     cache: Path | None,
     no_cache: bool,
     timeout: float | None,
     retries: int | None,
+    system: str | None = None,
+    omit: Sequence[str] = (),
 ) -> dict[str, Any]:
-    """`icpi.llm.make_model`'s keywords from the benchmark's model options."""
-    from icpi.llm import CONSTRAIN_MODES, DEFAULT_CONSTRAIN
+    """`icpi.llm.make_model`'s keywords from the benchmark's model options (``--system``:
+    a chat system message; ``--omit-param``: request parameters never sent)."""
+    from icpi.llm import CONSTRAIN_MODES, DEFAULT_CONSTRAIN, OMITTABLE
 
     constrain = constrain if constrain is not None else DEFAULT_CONSTRAIN
     if constrain not in CONSTRAIN_MODES:
@@ -203,6 +227,16 @@ def model_options(
         chosen["timeout"] = timeout
     if retries is not None:
         chosen["retries"] = retries
+    unknown = sorted(set(omit) - set(OMITTABLE))
+    if unknown:
+        raise InputError(
+            f"--omit-param {unknown[0]!r} is not a parameter icpi sends; it may leave out "
+            f"{', '.join(OMITTABLE)}"
+        )
+    if system is not None:
+        chosen["system"] = str(system)
+    if omit:
+        chosen["omit"] = tuple(sorted(set(omit)))
     return chosen
 
 

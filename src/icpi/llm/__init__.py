@@ -34,7 +34,14 @@ from __future__ import annotations
 
 import os
 
-from icpi.llm.base import APIS, Completion, CompletionRequest, LanguageModel, LLMError
+from icpi.llm.base import (
+    APIS,
+    OMITTABLE,
+    Completion,
+    CompletionRequest,
+    LanguageModel,
+    LLMError,
+)
 from icpi.llm.cache import CACHE_FILE, cache_info, clear_cache, default_cache_dir
 from icpi.llm.lazy import LazyModel
 
@@ -49,6 +56,7 @@ __all__ = [
     "LLMError",
     "LanguageModel",
     "LazyModel",
+    "OMITTABLE",
     "SPEC_FORMS",
     "cache_info",
     "clear_cache",

@@ -48,6 +48,9 @@ class CompletionRequest:
 
 #: the two APIs a backend answers through (module docstring)
 APIS = ("completions", "chat")
+#: request parameters an endpoint backend can be told never to send (``omit``: for models that
+#: refuse them; :mod:`icpi.llm.openai_compat`)
+OMITTABLE = ("temperature", "top_p", "seed", "stop", "max_tokens", "max_completion_tokens")
 
 
 @dataclass(frozen=True)

@@ -59,7 +59,7 @@ from urllib.parse import urlparse, urlunparse
 
 import openai
 
-from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
+from icpi.llm.base import OMITTABLE, Completion, CompletionRequest, LanguageModel, LLMError
 
 #: environment variables read when the arguments are not given
 BASE_URL_ENV = "OPENAI_BASE_URL"
@@ -84,8 +84,6 @@ GRAMMAR_SERVERS = {"llamacpp": "llama.cpp", "vllm": "vllm"}
 RETRY_STATUSES = frozenset({408, 409, 429})
 #: vLLM versions before this take ``guided_grammar`` instead of ``structured_outputs``
 VLLM_STRUCTURED_OUTPUTS = (0, 10, 2)
-#: request parameters that `omit` may leave out (each backend drops those it sends)
-OMITTABLE = ("temperature", "top_p", "seed", "stop", "max_tokens", "max_completion_tokens")
 #: OpenAI's error codes of a refused request parameter
 REFUSED_PARAMETER_CODES = frozenset({"unsupported_parameter", "unsupported_value"})
 

@@ -156,6 +156,9 @@ class Summary:
     units: dict[str, str] = field(default_factory=dict)
     #: the run's models in the order given (the first is the one Table 2 compares against)
     models: list[str] = field(default_factory=list)
+    #: LLM queries, tokens and cost per (method, model) (`icpi.report.usage.UsageRow`), filled
+    #: by `icpi.report.write_report`
+    usage: list = field(default_factory=list)
 
     def cell(self, row: Row, task: str) -> Cell | None:
         return self.cells.get((row, task))

@@ -17,8 +17,10 @@ setting of Table 1 (``icpi`` on the run's first model), each block set off by a 
 
 Files written into the run folder (or ``--out``): ``table.md``, ``table.csv`` (every cell,
 full precision), ``table.tex``; with Table 2 also ``table2.md`` and ``table2.tex``; the
-convergence plots ``convergence.png`` and ``convergence_log.png``. The LaTeX tables need
-``\\usepackage{booktabs}``; counts are kept beside each row as LaTeX comments.
+convergence plots ``convergence.png`` and ``convergence_log.png``; with LLM methods the usage
+table ``usage.md`` and ``usage.csv`` (queries, cached replies, tokens and cost per method and
+model: :mod:`icpi.report.usage`). The LaTeX tables need ``\\usepackage{booktabs}``; counts
+are kept beside each row as LaTeX comments.
 """
 
 from __future__ import annotations
@@ -26,11 +28,12 @@ from __future__ import annotations
 import csv
 import io
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from icpi.experiments.prices import Price
 from icpi.report.summary import (
     GROUP_TITLES,
     Row,
@@ -46,6 +49,8 @@ TABLE_CSV = "table.csv"
 TABLE_TEX = "table.tex"
 TABLE2_MD = "table2.md"
 TABLE2_TEX = "table2.tex"
+USAGE_MD = "usage.md"
+USAGE_CSV = "usage.csv"
 PLOT_PNG = "convergence.png"
 PLOT_LOG_PNG = "convergence_log.png"
 
@@ -429,11 +434,16 @@ def rich_table2(table2_: Table2) -> Any:
 
 
 def rich_tables(summary: Summary) -> list[Any]:
-    """Table 1, and Table 2 when the run holds ablation variants."""
+    """Table 1, Table 2 when the run holds ablation variants, and the LLM usage table when it
+    holds LLM methods (`write_report` fills ``summary.usage``)."""
+    from icpi.report.usage import rich_usage
+
     tables = [rich_table(summary)]
     second = table2(summary)
     if second is not None:
         tables.append(rich_table2(second))
+    if summary.usage:
+        tables.append(rich_usage(summary.usage))
     return tables
 
 
@@ -449,24 +459,33 @@ class ReportFiles:
     plot_log: Path
     markdown2: Path | None = None
     latex2: Path | None = None
+    usage_markdown: Path | None = None
+    usage_csv: Path | None = None
 
     def all(self) -> list[Path]:
         files = [self.markdown, self.csv, self.latex, self.markdown2, self.latex2]
+        files += [self.usage_markdown, self.usage_csv]
         return [f for f in [*files, self.plot, self.plot_log] if f is not None]
 
 
 def write_report(
-    results: str | Path, out: str | Path | None = None
+    results: str | Path,
+    out: str | Path | None = None,
+    prices: Mapping[str, Price] | None = None,
 ) -> tuple[Summary, ReportFiles, list[str]]:
-    """Summarise a run and save its tables and convergence plots into its folder (or `out`).
+    """Summarise a run and save its tables and convergence plots into its folder (or `out`);
+    with LLM methods also the usage table (`icpi.report.usage`: queries, tokens and the cost
+    at `prices`, dollars per million tokens by model).
 
     Returns the summary, the file paths and notes (warnings) for the user.
     """
     from icpi.report.plot import convergence_plot
+    from icpi.report.usage import usage_csv, usage_markdown, usage_notes, usage_rows
 
     run = load_run(results)
     summary = summarise_run(run)
-    notes = run.notes
+    summary.usage = usage_rows(run.records, prices)
+    notes = run.notes + usage_notes(summary.usage)
     target = Path(out) if out is not None else run.folder
     target.mkdir(parents=True, exist_ok=True)
     files = ReportFiles(
@@ -487,6 +506,10 @@ def write_report(
     else:  # a report of the same folder from before must not leave a stale Table 2 behind
         for stale in (target / TABLE2_MD, target / TABLE2_TEX):
             stale.unlink(missing_ok=True)
+    if summary.usage:
+        files.usage_markdown, files.usage_csv = target / USAGE_MD, target / USAGE_CSV
+        files.usage_markdown.write_text(usage_markdown(summary.usage), encoding="utf-8")
+        files.usage_csv.write_text(usage_csv(summary.usage), encoding="utf-8")
     convergence_plot(summary, files.plot)
     convergence_plot(summary, files.plot_log, log=True)
     incomplete = sum(e.status == "incomplete" for e in summary.episodes)

@@ -115,3 +115,79 @@ def usage_notes(rows: Iterable[UsageRow]) -> list[str]:
             "cost"
         )
     return notes
+
+
+USAGE_COLUMNS = ("method", "model", "API", "proposals", "queries", "cached", "input tokens",
+                 "output tokens", "cost $")  # fmt: skip
+
+
+def _cells(row: UsageRow) -> list[str]:
+    uncounted = f" (+{row.uncounted} uncounted)" if row.uncounted else ""
+    return [
+        row.method,
+        row.model,
+        row.api or "-",
+        f"{row.proposals:,}",
+        f"{row.queries:,}",
+        f"{row.cached:,}",
+        f"{row.prompt_tokens:,}{uncounted}",
+        f"{row.completion_tokens:,}{uncounted}",
+        "-" if row.cost is None else f"{row.cost:,.4f}",
+    ]
+
+
+def _total(rows: list[UsageRow]) -> list[str]:
+    costs = [r.cost for r in rows if r.queries]
+    cost = "-" if not costs or None in costs else f"{sum(costs):,.4f}"
+    return ["total", "", "", f"{sum(r.proposals for r in rows):,}",
+            f"{sum(r.queries for r in rows):,}", f"{sum(r.cached for r in rows):,}",
+            f"{sum(r.prompt_tokens for r in rows):,}",
+            f"{sum(r.completion_tokens for r in rows):,}", cost]  # fmt: skip
+
+
+def usage_markdown(rows: list[UsageRow]) -> str:
+    """The usage table as markdown, with a legend."""
+    lines = [
+        "LLM queries and tokens per method and model. queries: requests the model answered; "
+        "cached: replies served from the response cache (no request, no cost); input and "
+        "output tokens of the queries as the servers reported them; cost at the given prices "
+        "(dollars per million tokens).",
+        "",
+        "| " + " | ".join(USAGE_COLUMNS) + " |",
+        "|" + "|".join("---" for _ in USAGE_COLUMNS) + "|",
+    ]
+    lines += ["| " + " | ".join(_cells(r)) + " |" for r in rows]
+    lines.append("| " + " | ".join(_total(rows)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def usage_csv(rows: list[UsageRow]) -> str:
+    """The usage table as CSV (plain numbers; cost empty when unknown)."""
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["method", "model", "api", "proposals", "queries", "cached",
+                     "input_tokens", "output_tokens", "uncounted_queries", "cost_usd"])  # fmt: skip
+    for r in rows:
+        writer.writerow([r.method, r.model, r.api or "", r.proposals, r.queries, r.cached,
+                         r.prompt_tokens, r.completion_tokens, r.uncounted,
+                         "" if r.cost is None else repr(r.cost)])  # fmt: skip
+    return buffer.getvalue()
+
+
+def rich_usage(rows: list[UsageRow]) -> Any:
+    """The usage table for the terminal."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title="LLM queries, tokens and cost per method and model")
+    for column in USAGE_COLUMNS:
+        table.add_column(column, justify="left" if column in ("method", "model", "API")
+                         else "right")  # fmt: skip
+    for row in rows:
+        table.add_row(*map(escape, _cells(row)))
+    table.add_section()
+    table.add_row(*_total(rows))
+    return table

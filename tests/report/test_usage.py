@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from icpi.experiments.prices import Price
-from icpi.experiments.usage import usage_notes, usage_rows
+from icpi.report.usage import usage_notes, usage_rows
 
 
 def record(method, model, proposal, api="chat"):
