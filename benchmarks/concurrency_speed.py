@@ -113,7 +113,7 @@ def main() -> None:
         url = server.url
         if args.latency > 0:
             url = stack.enter_context(delaying_proxy(server.url, args.latency))
-        spec = f"openai:gemma@{url}"
+        spec = f"openai-text:gemma@{url}"
         held = f", each request held {args.latency:g} s by a proxy" if args.latency else ""
         print(f"server {server.url}: {args.slots} slots, {server.threads} threads{held}; "
               f"{args.method} on {args.task}, {args.instances} episodes x K={args.iterations} "

@@ -153,3 +153,20 @@ def test_the_report_prints_tokens_and_cost_and_the_dry_run_predicts_them(openai_
     actual = sum(int(r[6]) for r in rows.values())
     assert 0.4 * predicted <= actual <= 2.0 * predicted
     assert "LLM queries, tokens and cost per method and model" in report.output
+
+
+def test_a_used_up_quota_stops_the_run_at_once_and_it_resumes_later(openai_api, tmp_path):
+    out = tmp_path / "run"
+    args = ("benchmark", "-t", "slide", "-m", "icpi", "--model", "openai:gpt-4o",
+            "--instances", "2", "--iterations", "2", "--out", out, "--no-cache")  # fmt: skip
+    openai_api.quota_exhausted = True
+    stopped = invoke(*args)
+    text = one_line(stopped.output)
+    assert stopped.exit_code == 1 and "You exceeded your current quota" in text
+    assert "not retried" in text and f"resume with: icpi benchmark --out {out}" in text
+    before = len(openai_api.posts())
+    openai_api.quota_exhausted = False
+    assert invoke("benchmark", "--out", out, "--no-cache").exit_code == 0
+    assert before == 1  # the quota error was not retried
+    assert len(openai_api.posts()) > before
+    assert len(records(out)) == 2 * 3

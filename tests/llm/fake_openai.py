@@ -16,6 +16,7 @@ It answers as OpenAI does (the bodies and statuses below were seen from api.open
   "Use 'max_completion_tokens' instead."), ``stop`` (``unsupported_parameter``) and a
   ``temperature`` other than 1 (``unsupported_value``), each naming the ``param``;
 * `rate_limits` queued 429s with ``Retry-After`` (seconds) and OpenAI's rate-limit body;
+  `quota_exhausted`: every request answered 429 ``insufficient_quota`` (no Retry-After);
 * a reply: ``system_fingerprint`` ("fp_" + hex), ``usage`` counted with the model's own
   encoding (o200k_base / cl100k_base, OpenAI's chat rule: 3 tokens per message + role and
   content + 3), ``finish_reason`` "stop" (the stop string was met or the reply ended) or
@@ -96,6 +97,8 @@ class FakeOpenAI:
         self.requests: list[dict] = []
         #: (retry-after seconds) of queued 429 answers, taken one per POST
         self.rate_limits: list[float] = []
+        #: answer every POST with OpenAI's 429 for an exhausted quota while True
+        self.quota_exhausted = False
         #: reply(prompt text, request body) -> reply text; None: `icpi_reply`
         self.reply = None
         self._lock = threading.Lock()
@@ -151,6 +154,13 @@ class FakeOpenAI:
     def answer(self, path, body, auth, limited):  # noqa: C901 - one branch per rule
         if not auth or not auth.startswith("Bearer ") or auth == "Bearer ":
             return 401, error("You didn't provide an API key.", code="missing_api_key"), None
+        if self.quota_exhausted:
+            message = (
+                "You exceeded your current quota, please check your plan and billing details. "
+                "For more information on this error, read the docs: "
+                "https://platform.openai.com/docs/guides/error-codes/api-errors."
+            )
+            return 429, error(message, "insufficient_quota", code="insufficient_quota"), None
         if limited is not None:
             message = (
                 f"Rate limit reached for {body.get('model')} in organization org-fake on tokens "

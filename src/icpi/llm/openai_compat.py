@@ -9,6 +9,9 @@ of 1.1 by default and would then disagree with the in-process model (docs/langua
 and ``cache_prompt false`` (unless `prompt_cache`), because a llama.cpp server's greedy reply
 otherwise depends on the prompt it answered before (:mod:`icpi.llm.embedded`).
 
+An exhausted quota (OpenAI's HTTP 429 with code ``insufficient_quota``, "You exceeded your
+current quota") is not a rate limit: it is not retried, and the run stops at once, resumable.
+
 Refused parameters (`omit`). icpi never changes how a model decodes without being told: a
 server that refuses a parameter icpi sends (HTTP 400 naming it, as OpenAI's reasoning models
 do for ``temperature`` or ``stop``) stops the run with one error that names the parameter and
@@ -317,6 +320,11 @@ class OpenAICompatible(LanguageModel):
                 response = self._create(body)
             except openai.APIStatusError as exc:
                 message = _status_message(exc)
+                if exc.status_code == 429 and _error_code(exc) == "insufficient_quota":
+                    raise LLMError(  # OpenAI's 429 for an exhausted quota: waiting won't help
+                        f"{where} answered HTTP 429: {message} (the account's quota is used "
+                        "up; not retried)"
+                    ) from exc
                 if _retryable_status(exc.status_code):
                     raise _Retryable.from_status(
                         exc.status_code, message, exc.response.headers
@@ -473,6 +481,13 @@ def _status_message(exc: openai.APIStatusError) -> str:
         if isinstance(inner, str):
             return inner
     return str(exc.message)
+
+
+def _error_code(exc: openai.APIStatusError) -> object:
+    """The ``code`` of an OpenAI-style error body (None when there is none)."""
+    body = exc.body
+    inner = body.get("error", body) if isinstance(body, dict) else None
+    return inner.get("code") if isinstance(inner, dict) else None
 
 
 def _usage(usage: object) -> dict | None:
