@@ -125,6 +125,21 @@ def test_a_run_stopped_by_a_fault_resumes_and_concurrency_changes_nothing(proxy,
     finally:
         proxy.always = None
     resumed = run(proxy.url, tmp_path / "c")
+    assert comparable(resumed) == comparable(records)  # resumed: the serial run bit for bit
+    before = proxy.forwarded
     together = run(proxy.url, tmp_path / "d", pool=ThreadPool(3))
-    assert comparable(resumed) == comparable(records)
-    assert comparable(together) == comparable(records)
+    # 3 episodes in flight on 2 slots: every record is there and complete, the questions of
+    # iteration 1 are the serial run's (same history); the replies may differ, since llama.cpp
+    # batches prompts evaluated at the same moment (docs/language-models.md)
+    assert [(r["method"], r["iteration"]) for r in comparable(together)] == [
+        (r["method"], r["iteration"]) for r in comparable(records)
+    ]
+    first_prompts = {r["method"]: r["proposal"]["messages"] for r in records
+                     if r["iteration"] == 1}  # fmt: skip
+    for record in together:
+        if record["iteration"] == 1:
+            assert record["proposal"]["messages"] == first_prompts[record["method"]]
+        if record["proposal"]:
+            assert all(a["usage"]["prompt_tokens"] > 0 for a in record["proposal"]["attempts"])
+    asked = sum(r["proposal"]["usage"]["queries"] for r in together if r["proposal"])
+    assert asked == proxy.forwarded - before
