@@ -17,6 +17,7 @@ import numpy as np
 
 from icpi.errors import InputError
 from icpi.errors import SimulationError as SimulationError  # re-exported: tasks raise it
+from icpi.numerics import EXACT, Tolerance
 
 
 class TaskError(InputError):
@@ -208,6 +209,14 @@ class Task(ABC):
     #: False for a real system, whose recorded outcomes are taken as they are on resume and
     #: never executed again
     deterministic: bool = True
+    #: how far two executions of one policy may differ on other numerics (another CPU, BLAS
+    #: kernel or library version) and still be the same outcome: cost, error and states within
+    #: ``outcome_tolerance.atol`` (`cost_unit`). Measured per task with
+    #: ``benchmarks/numerics_spread.py`` (docs/reproducibility.md); resume, the qualitative
+    #: figure and the tests against shipped data compare with it. The default, bit for bit,
+    #: suits a task whose spread nobody measured: its runs then resume only on the numerics
+    #: that recorded them
+    outcome_tolerance: Tolerance = EXACT
     #: the scene camera that rendering uses by default (`TaskInstance.record`)
     camera: str = "overview"
 
