@@ -26,6 +26,7 @@ from icpi.experiments import (
     run_benchmark,
 )
 from icpi.experiments.store import (
+    FORMAT,
     RECORD_FIELDS,
     StoreError,
     TruncatedLineWarning,
@@ -247,7 +248,7 @@ def test_config_records_what_was_run(tmp_path):
     assert config["methods"] == ["halfway", "noisy", "fake-llm"]
     assert config["instances"] == [0, 1] and config["iterations"] == 2
     assert config["models"] == ["fake"] and config["icpi_version"]
-    assert config["options"] == {} and config["format"] == 2
+    assert config["options"] == {} and config["format"] == FORMAT
     assert config["cost_units"] == {"fake": "m"}
     assert config["datasets"]["fake"]["training_instances"] == 2
 

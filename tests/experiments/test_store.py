@@ -249,6 +249,15 @@ def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
     assert strip(read_results(folder)) == strip(read_results(run))
 
 
+def test_a_format2_record_reads_as_format3(run):
+    (record,) = [r for r in read_results(run) if r["method"] == "halfway"][:1]
+    old = {k: v for k, v in record.items() if k not in ("numerics", "replay")}
+    upgraded = check_record("x", json.loads(dump_line(old)))
+    assert tuple(upgraded) == RECORD_FIELDS
+    assert upgraded["numerics"] is None and upgraded["replay"] is None
+    assert {k: v for k, v in upgraded.items() if k not in ("numerics", "replay")} == old
+
+
 def test_the_docstring_tables_come_from_the_schema():
     import icpi.experiments.store as store
 
@@ -287,6 +296,12 @@ RECORDS = st.fixed_dictionaries(
         "rollout_info": st.none() | st.dictionaries(st.text(max_size=5), st.integers(), max_size=3),
         "states": st.none() | st.lists(VEC, min_size=1, max_size=3),
         "times": st.none() | VEC,
+        "numerics": st.none()
+        | st.fixed_dictionaries(
+            {"id": st.text(min_size=1, max_size=12)},
+            optional={"numpy": st.text(max_size=6), "blas": st.lists(st.text(max_size=8))},
+        ),
+        "replay": st.none() | st.dictionaries(st.text(max_size=5), FINITE, max_size=3),
         "propose_s": st.floats(0, 1e6),
         "rollout_s": st.floats(0, 1e6),
         "time": st.text(max_size=25),

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from icpi import numerics
 from icpi.errors import IcpiError
 from icpi.experiments.store import to_jsonable, utc_now
 from icpi.methods.base import Method
@@ -246,6 +247,8 @@ class RunningEpisode:
             "rollout_info": dict(rollout.info) if rollout is not None else None,
             "states": rollout.states if keep_states else None,
             "times": rollout.times if keep_states else None,
+            "numerics": numerics.fingerprint(),
+            "replay": None,
             "propose_s": propose_s,
             "rollout_s": rollout_s,
             "time": utc_now(),

@@ -17,14 +17,22 @@ key, a value of the wrong type, a line that is not a JSON object or a float that
 cannot hold (NaN) is one :class:`StoreError` naming the file, the line and the key. Keys the
 schema does not know are kept as they are.
 
-Formats. Format 2 (this version) gives each record the method's own request
-(``requested_theta``, ``clipped``) and, beside it, what the rollout was handed
-(``rollout_requested_theta``, ``rollout_clipped``). Format 1 (the first release) had only
-``requested_theta`` and ``clipped``, and they described the rollout's input; a format-1
-record is read as format 2 with the method's request taken from its ``proposal`` info
-(``requested_theta``, recorded by every method that clips its own request) when there is
-one. A format-1 config had one ``model`` instead of ``models`` and no ``options``. Old run
-folders are read (and resumed) through these rules; nothing is rewritten.
+Formats. Format 3 (this version) gives each record the numerics fingerprint of the process
+that executed its rollout (``numerics``, :func:`icpi.numerics.fingerprint`) and, on the first
+record an episode writes after it was replayed on other numerics, what the replay found
+(``replay``; docs/reproducibility.md). A format-2 record is read as format 3 with
+``numerics`` and ``replay`` null: numerics unknown, so a resume compares its outcomes within
+the task's tolerance, as for any other numerics. The config did not change (its ``format``
+says 3): a folder of format 3 is refused by an icpi that reads only formats 1-2, which would
+append records without fingerprints.
+Format 2 gives each record the method's own request (``requested_theta``, ``clipped``) and,
+beside it, what the rollout was handed (``rollout_requested_theta``, ``rollout_clipped``).
+Format 1 (the first release) had only ``requested_theta`` and ``clipped``, and they described
+the rollout's input; a format-1 record is read as format 2 with the method's request taken
+from its ``proposal`` info (``requested_theta``, recorded by every method that clips its own
+request) when there is one. A format-1 config had one ``model`` instead of ``models`` and no
+``options``. Old run folders are read (and resumed) through these rules, one format after the
+other; nothing is rewritten.
 
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
 that was written, bit for bit (resume relies on this). The file is strict JSON: a
@@ -60,11 +68,12 @@ from typing import Any
 import numpy as np
 
 from icpi.errors import InputError
+from icpi.numerics import is_fingerprint
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.jsonl"
 #: the record and config format written by this version (see the module docstring)
-FORMAT = 2
+FORMAT = 3
 
 
 class StoreError(InputError):
@@ -136,6 +145,7 @@ PATH_MAP = Kind("{str: str | null}", _dict_of(lambda x: x is None or isinstance(
 OBJECT_MAP = Kind("{str: object | null}", _dict_of(lambda x: x is None or isinstance(x, dict)))
 OPTIONS = Kind("{str: {str: value}}", _dict_of(lambda x: isinstance(x, dict)))
 CONSTRAIN = Kind('"auto" | "on" | "off"', lambda v: v in ("auto", "on", "off"))
+FINGERPRINT = Kind("{id: str, ...}", is_fingerprint)
 
 
 @dataclass(frozen=True)
@@ -218,6 +228,23 @@ RECORD_SCHEMA: tuple[Field, ...] = (
         since=2,
     ),
     Field("times", VECTOR | NULL, "the times of ``states`` (s), when they are kept", since=2),
+    Field(
+        "numerics",
+        FINGERPRINT | NULL,
+        "numerics fingerprint of the process that executed the rollout (``id``, CPU, SIMD, "
+        "libc, Python, numpy, BLAS kernels, MuJoCo, environment: "
+        ":func:`icpi.numerics.fingerprint`); null in a record of an older format",
+        since=3,
+    ),
+    Field(
+        "replay",
+        OBJECT | NULL,
+        "set on the first record after the episode's earlier records were re-executed on "
+        "other numerics than recorded them: ``iterations``, ``numerics`` (this process's id), "
+        "``recorded_numerics`` (their ids, null: unknown), ``identical`` (bit-identical ones), "
+        "``max_difference`` (cost, error), ``tolerance``, ``unit``; else null",
+        since=3,
+    ),
     Field("propose_s", SECONDS, "wall time of the proposal (s); 0 at iteration 0"),
     Field("rollout_s", SECONDS, "wall time of the rollout (s)"),
     Field("time", STR, "UTC ISO 8601 time the record was written"),
@@ -332,21 +359,37 @@ def check_fields(
 
 
 def record_format(record: Mapping[str, Any]) -> int:
-    """2 when a record holds any key that format 2 added, else 1."""
-    return FORMAT if any(f.since == 2 and f.name in record for f in RECORD_SCHEMA) else 1
+    """The newest format any of a record's keys was added in (1 when none was)."""
+    return max((f.since for f in RECORD_SCHEMA if f.name in record), default=1)
 
 
 def check_record(where: str, record: Any) -> dict:
     """A record read from a file, checked against :data:`RECORD_SCHEMA` and given in the
-    current format (a format-1 record is upgraded, see the module docstring)."""
+    current format (an older record is upgraded, see the module docstring)."""
     if not isinstance(record, dict):
         raise StoreError(f"{where}: is not a JSON object but {type(record).__name__}")
     fmt = record_format(record)
     check_fields(where, record, RECORD_SCHEMA, fmt)
-    return _upgrade_record(record) if fmt == 1 else record
+    if fmt == 1:
+        record = _upgrade_record_1(record)
+    if fmt <= 2:
+        record = _upgrade_record_2(record)
+    return record
 
 
-def _upgrade_record(old: Mapping[str, Any]) -> dict:
+def _ordered(record: Mapping[str, Any]) -> dict:
+    """The schema's fields in the order written, then any others."""
+    ordered = {name: record[name] for name in RECORD_FIELDS}
+    return ordered | {k: v for k, v in record.items() if k not in ordered}
+
+
+def _upgrade_record_2(old: Mapping[str, Any]) -> dict:
+    """A format-2 record in format 3: the numerics that made it are unknown, and it says
+    nothing about a replay."""
+    return _ordered({**old, "numerics": None, "replay": None})
+
+
+def _upgrade_record_1(old: Mapping[str, Any]) -> dict:
     """A format-1 record in format 2: its ``requested_theta`` and ``clipped`` were what the
     rollout was handed; the method's request is in its proposal info when it clipped it."""
     record = dict(old)
@@ -361,8 +404,7 @@ def _upgrade_record(old: Mapping[str, Any]) -> dict:
     )
     record["states"] = None
     record["times"] = None
-    ordered = {name: record[name] for name in RECORD_FIELDS}
-    return ordered | {k: v for k, v in record.items() if k not in ordered}
+    return record
 
 
 def check_config(where: str, config: Any) -> dict:
