@@ -206,15 +206,16 @@ def fingerprint_changes(old: Mapping[str, Any] | None, new: Mapping[str, Any]) -
     if old is None:
         return ["recorded numerics unknown (written by an icpi without fingerprints)"]
     changes = []
-    for key in sorted((set(old) | set(new)) - {"id", "env"}):
+    order = ["cpu", "simd", "blas", "numpy", "mujoco", "libc", "python", "machine"]
+    keys = (set(old) | set(new)) - {"id", "env"}
+    for key in sorted(keys, key=lambda k: (order.index(k) if k in order else len(order), k)):
         if old.get(key) != new.get(key):
             changes.append(f"{key}: {_text(old.get(key))} -> {_text(new.get(key))}")
     old_env, new_env = old.get("env") or {}, new.get("env") or {}
     for key in sorted(set(old_env) | set(new_env)):
-        if old_env.get(key) != new_env.get(key):
-            changes.append(
-                f"{key}: {old_env.get(key) or 'unset'} -> {new_env.get(key) or 'unset'}"
-            )
+        before, after = old_env.get(key) or "unset", new_env.get(key) or "unset"
+        if before != after:
+            changes.append(f"{key}: {before} -> {after}")
     return changes
 
 
@@ -225,11 +226,16 @@ def _text(value: Any) -> str:
 
 
 def describe(values: Mapping[str, Any]) -> str:
-    """One line naming a fingerprint: id, CPU, SIMD, numpy, BLAS kernels, MuJoCo, env set."""
-    env = ", ".join(f"{k}={v}" for k, v in (values.get("env") or {}).items() if v)
-    blas = "; ".join(values.get("blas") or [])
-    return (
-        f"{values.get('id')} ({values.get('cpu')}, {values.get('simd')}, numpy "
-        f"{values.get('numpy')}, BLAS {blas}, MuJoCo {values.get('mujoco')}, "
-        f"{values.get('libc')}" + (f", {env}" if env else "") + ")"
-    )
+    """One line naming a fingerprint: id, CPU, SIMD, numpy, BLAS kernels, MuJoCo, libc and
+    the environment variables set (what it holds of them)."""
+    env = [f"{k}={v}" for k, v in (values.get("env") or {}).items() if v]
+    parts = [
+        values.get("cpu"),
+        values.get("simd"),
+        f"numpy {values['numpy']}" if values.get("numpy") else None,
+        "BLAS " + "; ".join(values["blas"]) if values.get("blas") else None,
+        f"MuJoCo {values['mujoco']}" if values.get("mujoco") else None,
+        values.get("libc"),
+        *env,
+    ]
+    return f"{values.get('id')} ({', '.join(str(p) for p in parts if p)})"

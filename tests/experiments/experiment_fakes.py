@@ -8,6 +8,7 @@ import numpy as np
 
 from icpi.data.dataset import ImprovementDataset
 from icpi.methods.base import Method, Proposal, best_so_far, episode_rng, step_from
+from icpi.numerics import Tolerance
 from icpi.tasks.base import (
     PolicySpace,
     Rollout,
@@ -61,6 +62,9 @@ class FakeTask(Task):
     theta_0 = np.array([0.5, 0.0])
     version = "fake-1"
     error_bound = 2.0  # |theta - g| <= 1 + 0.8 per axis
+    # cost = np.linalg.norm(error) goes through the BLAS dot kernel: one unit in the last
+    # place (1.1e-16 m at 0.5 m) apart between AVX-512 and AVX2 kernels, with a margin of 10^4
+    outcome_tolerance = Tolerance(1e-12)
 
     def sample(self, seed: int) -> FakeInstance:
         return FakeInstance(self, seed)
@@ -312,6 +316,29 @@ def plans_that_kill_their_worker() -> list:
     if multiprocessing.parent_process() is not None:
         os._exit(3)
     return fake_plans()
+
+
+#: record keys that differ between two runs of one benchmark on the same numerics
+TIMING = ("propose_s", "rollout_s", "time")
+#: record floats that other numerics may move (within the task's tolerance)
+OUTCOME_FLOATS = ("cost", "error", "best_cost")
+
+
+def assert_records_agree(got, expected, atol: float) -> None:
+    """Two runs' records (sorted alike) are the same run: everything equal but the timing and
+    the numerics notes, and the outcome floats within `atol` (records made on other numerics,
+    docs/reproducibility.md)."""
+    ignore = (*TIMING, *OUTCOME_FLOATS, "numerics", "replay")
+    assert len(got) == len(expected)
+    for a, b in zip(got, expected, strict=True):
+        assert {k: v for k, v in a.items() if k not in ignore} == {
+            k: v for k, v in b.items() if k not in ignore
+        }
+        for key in OUTCOME_FLOATS:
+            if a[key] is None or b[key] is None:
+                assert a[key] == b[key], key
+            else:
+                np.testing.assert_allclose(a[key], b[key], rtol=0, atol=atol, err_msg=key)
 
 
 def fake_dataset(task: Task, seeds: Sequence[int] = (100, 101)) -> ImprovementDataset:

@@ -10,10 +10,12 @@ import traceback
 import warnings
 
 import pytest
-from experiment_fakes import fake_plans
+from experiment_fakes import FakeTask, fake_plans
 
 from icpi.experiments import (
+    NumericsWarning,
     ProcessExecutor,
+    ResumeError,
     SerialExecutor,
     ThreadExecutor,
     WorkerLostWarning,
@@ -21,6 +23,7 @@ from icpi.experiments import (
     run_benchmark,
 )
 from icpi.experiments.executors import RemoteTraceback
+from icpi.experiments.store import check_record
 from icpi.llm.base import LLMError
 
 INSTANCES = [0, 1, 2]
@@ -222,3 +225,92 @@ def test_conflicting_or_bad_executor_options_are_refused(kwargs, match):
 
     with pytest.raises(RunnerError, match=match):
         executor_for(**kwargs)
+
+
+# ------------------------------------------------------------- a resume on other numerics
+
+#: a fingerprint of a machine that is not this one (as a record made elsewhere holds it)
+ELSEWHERE = {"id": "0123456789ab", "cpu": "elsewhere", "numpy": "0.0", "env": {}}
+
+
+def recorded_elsewhere(tmp_path, shift: float):
+    """A partial run whose records say another machine made them, with every cost `shift`
+    (m) away from what this machine computes."""
+    folder = tmp_path / "elsewhere"
+    with pytest.raises(KeyboardInterrupt):
+        run(folder, SerialExecutor(), progress=StopAfter(40))
+    path = folder / "results.jsonl"
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    for record in records:
+        record["numerics"] = ELSEWHERE
+        for name in ("cost", "best_cost"):
+            if record[name] is not None:
+                record[name] += shift
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    return folder, records
+
+
+def executors():
+    def ray():
+        pytest.importorskip("ray")
+        from icpi.experiments import RayExecutor
+
+        return RayExecutor(cpus=2)
+
+    return {
+        "serial": SerialExecutor,
+        "threads": lambda: ThreadExecutor(2),
+        "processes": lambda: ProcessExecutor(2),
+        "ray": ray,
+    }
+
+
+@pytest.mark.parametrize("name", list(executors()))
+def test_every_executor_resumes_other_numerics_from_the_recorded_history(tmp_path, name):
+    """Within the tolerance the resume goes on, from the history the file holds, and says so
+    (a warning, and a replay note on each replayed episode's next record)."""
+    shift = 0.4 * FakeTask.outcome_tolerance.atol
+    folder, before = recorded_elsewhere(tmp_path, shift)
+    executor = executors()[name]()
+    with pytest.warns(NumericsWarning, match="2 sets of numerics.*elsewhere"):
+        after = run(folder, executor)
+    assert after[: len(before)] == before and len(after) == len(serial_like(tmp_path))
+    # the file is one consistent trace: best_cost is the running minimum of its own costs
+    episodes: dict = {}
+    for record in after:
+        episodes.setdefault(key(record)[:4], []).append(record)
+    for records in episodes.values():
+        costs = [r["cost"] for r in records if r["cost"] is not None]
+        best = [r["best_cost"] for r in records if r["cost"] is not None]
+        assert best == [min(costs[: i + 1]) for i in range(len(costs))]
+    partial = {k for k, recs in episodes.items() if 0 < sum(r in before for r in recs) < len(recs)}
+    notes = {key(r)[:4]: r["replay"] for r in after[len(before) :] if r["replay"] is not None}
+    assert set(notes) == partial and partial
+    for note in notes.values():
+        assert note["recorded_numerics"] == [ELSEWHERE["id"]] and note["identical"] == 0
+        assert note["max_difference"]["cost"] == pytest.approx(shift, rel=0.01)
+    assert all(r["numerics"]["id"] != ELSEWHERE["id"] for r in after[len(before) :])
+    # every executor continues the same way
+    reference = tmp_path / "reference"
+    recorded_elsewhere(reference, shift)
+    with pytest.warns(NumericsWarning):
+        expected = run(reference / "elsewhere", SerialExecutor())
+    assert same(after) == same(expected)
+
+
+def serial_like(tmp_path):
+    return run(tmp_path / "whole", SerialExecutor())
+
+
+@pytest.mark.parametrize("name", list(executors()))
+def test_every_executor_refuses_other_numerics_beyond_the_tolerance(tmp_path, name):
+    folder, before = recorded_elsewhere(tmp_path, 3 * FakeTask.outcome_tolerance.atol)
+    executor = executors()[name]()
+    with pytest.raises((ResumeError, RuntimeError)) as err:
+        run(folder, executor)
+    message = str(err.value)
+    for needle in ("beyond the task's tolerance of 1e-12 m", "Likely cause: the numerics "
+                   "changed (cpu: elsewhere ->", "Recorded on numerics 0123456789ab",
+                   "Way forward", "start a new --out"):  # fmt: skip
+        assert needle in message, (needle, message)
+    assert read_results(folder) == [check_record("x", r) for r in before]

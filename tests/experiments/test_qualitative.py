@@ -77,7 +77,7 @@ def test_a_rollout_that_no_longer_reproduces_its_record_is_refused(run_folder):
     target = next(r for r in lines if r["method"] == "halfway" and r["iteration"] == 2)
     target["cost"] += 1e-12
     path.write_text("".join(json.dumps(r) + "\n" for r in lines))
-    with pytest.raises(FigureError, match="iteration 2.*does not reproduce"):
+    with pytest.raises(FigureError, match="iteration 2.*identical bits"):
         qualitative_figure(run_folder, task="fake", instance=0, method="halfway", frames=None)
 
 

@@ -20,6 +20,7 @@ from experiment_fakes import (
 )
 
 from icpi.experiments import (
+    NumericsWarning,
     ResumeError,
     RunnerError,
     TaskPlan,
@@ -32,6 +33,7 @@ from icpi.experiments.store import (
     TruncatedLineWarning,
     read_results,
 )
+from icpi.numerics import EXACT
 
 INSTANCES = [0, 1, 2]
 K = 6
@@ -188,17 +190,131 @@ def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
         run_benchmark(plans(models=("other",)), instances=[0, 1], iterations=2, out=tmp_path)
 
 
-def test_resume_fails_loudly_when_the_simulation_no_longer_reproduces(tmp_path):
-    left = {"left": 2}
-    methods = {"noisy": InterruptAfter(NoisyMethod(), left)}
+def interrupted(tmp_path, change=None, task=None):
+    """A noisy-method run stopped after iteration 2, its records passed through `change`."""
+    methods = {"noisy": InterruptAfter(NoisyMethod(), {"left": 2})}
     with pytest.raises(KeyboardInterrupt):
-        run_benchmark(plans(methods), instances=[0], iterations=K, out=tmp_path)
+        run_benchmark([TaskPlan(task=task or FakeTask(), methods=methods)], instances=[0],
+                      iterations=K, out=tmp_path)  # fmt: skip
     path = tmp_path / "results.jsonl"
     records = [json.loads(line) for line in lines(path)]
-    records[-1]["cost"] += 1e-12
+    for record in records:
+        if change is not None:
+            change(record)
     path.write_text("".join(json.dumps(r) + "\n" for r in records))
-    with pytest.raises(ResumeError, match="iteration 2"):
-        run_benchmark(plans({"noisy": NoisyMethod()}), instances=[0], iterations=K, out=tmp_path)
+    return records
+
+
+def resume(tmp_path, task=None):
+    return run_benchmark([TaskPlan(task=task or FakeTask(), methods={"noisy": NoisyMethod()})],
+                         instances=[0], iterations=K, out=tmp_path)  # fmt: skip
+
+
+def test_resume_on_the_same_numerics_must_reproduce_bit_for_bit(tmp_path):
+    """A difference far inside the tolerance is refused on the numerics that recorded it:
+    there only a change of code or physics can make one."""
+
+    def nudge(record):
+        if record["iteration"] == 2:
+            record["cost"] += 1e-15
+
+    interrupted(tmp_path, nudge)
+    with pytest.raises(ResumeError) as err:
+        resume(tmp_path)
+    message = str(err.value)
+    assert "iteration 2" in message and "on the numerics that recorded it" in message
+    assert "identical bits" in message and "code or physics" in message and "new --out" in message
+
+
+def elsewhere(record):
+    record["numerics"] = {"id": "0123456789ab", "cpu": "elsewhere", "numpy": "0.0"}
+
+
+@pytest.mark.parametrize("records", ["elsewhere", "unknown"])
+def test_resume_on_other_numerics_accepts_the_tolerance_and_records_it(tmp_path, records):
+    """Records of another machine (or of an older format, which does not say) resume when
+    re-executed outcomes are within the task's tolerance; the next record notes the replay."""
+    shift = 0.5 * FakeTask.outcome_tolerance.atol
+
+    def moved(record):
+        if records == "elsewhere":
+            elsewhere(record)
+        else:
+            del record["numerics"], record["replay"]  # a format-2 record
+        record["cost"] += shift
+        record["best_cost"] += shift
+
+    before = interrupted(tmp_path, moved)
+    with pytest.warns(NumericsWarning, match="2 sets of numerics"):
+        resume(tmp_path)
+    after = read_results(tmp_path)
+    assert len(after) == K + 1 and [r["cost"] for r in after[:3]] == [r["cost"] for r in before]
+    note = after[3]["replay"]
+    assert note["iterations"] == 3 and note["identical"] == 0
+    assert note["recorded_numerics"] == (["0123456789ab"] if records == "elsewhere" else [None])
+    assert note["max_difference"]["cost"] == pytest.approx(shift, rel=1e-3)
+    assert note["tolerance"] == FakeTask.outcome_tolerance.atol and note["unit"] == "m"
+    assert all(r["replay"] is None for r in after[4:])
+    # the episode went on from the recorded history: its best cost is the running minimum of
+    # the costs in the file
+    costs = [r["cost"] for r in after]
+    assert [r["best_cost"] for r in after] == list(np.minimum.accumulate(costs))
+
+
+def test_resume_on_other_numerics_refuses_beyond_the_tolerance(tmp_path):
+    def moved(record):
+        elsewhere(record)
+        if record["iteration"] == 1:
+            record["error"][0] += 5 * FakeTask.outcome_tolerance.atol
+
+    interrupted(tmp_path, moved)
+    with pytest.raises(ResumeError) as err:
+        resume(tmp_path)
+    message = str(err.value)
+    assert "\n" not in message
+    for needle in ("iteration 1", "5e-12 m apart", "beyond the task's tolerance of 1e-12 m",
+                   "Likely cause: the numerics changed (cpu: elsewhere ->", "numpy: 0.0 ->",
+                   "Recorded on numerics 0123456789ab (elsewhere", "; now ",
+                   "Way forward: resume where the numerics match", "new --out"):  # fmt: skip
+        assert needle in message, (needle, message)
+
+
+def test_a_change_far_beyond_the_tolerance_is_named_a_change_of_physics(tmp_path):
+    def moved(record):
+        elsewhere(record)
+        if record["iteration"] == 2:
+            record["cost"] += 1e-3
+
+    interrupted(tmp_path, moved)
+    with pytest.raises(ResumeError, match=r"1e\+09 times the tolerance.*most likely changed"):
+        resume(tmp_path)
+
+
+def test_a_task_without_a_measured_tolerance_resumes_elsewhere_only_bit_for_bit(tmp_path):
+    class Unmeasured(FakeTask):
+        outcome_tolerance = EXACT
+
+    def moved(record):
+        elsewhere(record)
+        record["cost"] += 1e-16 * record["cost"] * 4
+
+    interrupted(tmp_path, lambda r: elsewhere(r), Unmeasured())
+    with pytest.warns(NumericsWarning):
+        resume(tmp_path, Unmeasured())  # identical bits on other numerics: accepted
+    assert read_results(tmp_path)[3]["replay"]["identical"] == 3
+    interrupted(tmp_path / "b", moved, Unmeasured())
+    with pytest.raises(ResumeError, match="declares no outcome_tolerance.*numerics_spread"):
+        resume(tmp_path / "b", Unmeasured())
+
+
+def test_resume_refuses_a_record_whose_policy_no_longer_executes_as_recorded(tmp_path):
+    def moved(record):
+        if record["iteration"] == 1:
+            record["theta"] = [0.123, 0.456]
+
+    interrupted(tmp_path, moved)
+    with pytest.raises(ResumeError, match="policy bounds changed"):
+        resume(tmp_path)
 
 
 def test_training_seeds_are_refused_as_evaluation_instances(tmp_path):

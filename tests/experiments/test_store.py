@@ -15,11 +15,12 @@ from experiment_fakes import (
     FakeTask,
     HalfwayMethod,
     OvershootMethod,
+    assert_records_agree,
 )
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from icpi.experiments import TaskPlan, read_config, read_results, run_benchmark
+from icpi.experiments import NumericsWarning, TaskPlan, read_config, read_results, run_benchmark
 from icpi.experiments.store import (
     CONFIG_SCHEMA,
     RECORD_FIELDS,
@@ -229,6 +230,8 @@ def test_a_format1_folder_reads_as_format2(tmp_path):
 
 
 def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
+    """The format-1 folder was recorded on another machine (an AVX-512 CPU, numerics unknown
+    to its records): it resumes within the task's tolerance and says so."""
     folder = tmp_path / "old"
     shutil.copytree(FORMAT1_RUN, folder)
     path = folder / "results.jsonl"
@@ -237,16 +240,26 @@ def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
     keep = [line for line in lines if json.loads(line)["instance"] == 0]
     keep += [line for line in lines if json.loads(line)["instance"] == 1][:3]
     path.write_text("\n".join(keep) + "\n")
-    run_benchmark(plans(), instances=[0, 1], iterations=3, out=folder)
+    with pytest.warns(NumericsWarning, match="unknown"):
+        run_benchmark(plans(), instances=[0, 1], iterations=3, out=folder)
     assert path.read_text().splitlines()[: len(keep)] == keep
 
     def key(r):
         return (r["method"], r["instance"], r["iteration"])
 
-    def strip(records):
-        return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in records), key=key)
-
-    assert strip(read_results(folder)) == strip(read_results(run))
+    resumed = sorted(read_results(folder), key=key)
+    assert_records_agree(
+        resumed, sorted(read_results(run), key=key), FakeTask.outcome_tolerance.atol
+    )
+    # the old records name no numerics; the new ones this process's; the first new record of
+    # each replayed episode notes the replay
+    old = {key(json.loads(line)) for line in keep}
+    assert all((r["numerics"] is None) == (key(r) in old) for r in resumed)
+    notes = [(key(r), r["replay"]) for r in resumed if r["replay"] is not None]
+    assert [k for k, _ in notes] == [("halfway", 1, 3)]  # the one partial episode
+    note = notes[0][1]
+    assert note["iterations"] == 3 and note["recorded_numerics"] == [None]
+    assert note["max_difference"]["cost"] <= note["tolerance"] == FakeTask.outcome_tolerance.atol
 
 
 def test_a_format2_record_reads_as_format3(run):

@@ -40,7 +40,7 @@ from icpi.experiments.plans import (
 )
 from icpi.experiments.progress import BenchmarkProgress
 from icpi.experiments.report import write_report
-from icpi.experiments.run import run_benchmark
+from icpi.experiments.run import NumericsWarning, run_benchmark
 from icpi.experiments.store import StoreError, new_run_folder, read_config, read_results
 from icpi.experiments.summary import Summary, load_run, summarise
 
@@ -55,6 +55,7 @@ __all__ = [
     "ThreadExecutor",
     "WorkerLostWarning",
     "LazyModel",
+    "NumericsWarning",
     "ResumeError",
     "RunnerError",
     "RunningEpisode",

@@ -11,9 +11,19 @@ of (task, history, seed) and the simulation is deterministic, so proposing again
 same history would repeat the same policy and the same failure for every remaining
 iteration. Any other exception (a bug, an LLM endpoint that is down, Ctrl-C) propagates.
 
-Replay. A partial episode is rebuilt by re-executing its recorded policies, checking that
-every cost and error matches the record exactly (else :class:`ResumeError`). No recorded
-proposal is asked for again, so no LLM call is repeated.
+Replay. A partial episode is rebuilt from its records, and always continues from the
+*recorded* history: every later proposal is a function of what the file holds. A
+deterministic task re-executes each recorded policy to check the record (and to get back the
+tracked states, which its records do not keep): on the numerics that recorded it (the same
+:func:`icpi.numerics.fingerprint` id) cost and error must be identical, bit for bit; on other
+numerics (another CPU, BLAS kernel or library version, or a record of an older format that
+does not say) within the task's ``outcome_tolerance``; anything else is a
+:class:`ResumeError` naming the likely cause, both fingerprints and the way forward. A replay
+on other numerics is recorded: the episode's next record holds a ``replay`` note (how many
+iterations, on which numerics, how far they moved). The rule lives here, so it is the same
+for every executor (serial, threads, worker processes, Ray), and for a worker that died and
+whose episode another worker replays. No recorded proposal is asked for again, so no LLM
+call is repeated. docs/reproducibility.md states the contract.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import nullcontext
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -72,6 +83,102 @@ def _same(a: Any, b: Any) -> bool:
     return to_jsonable(a) == to_jsonable(b)
 
 
+#: a difference this many times the task's tolerance points at changed code or physics rather
+#: than other numerics (the tolerances hold a margin of at least 10 over measured spreads, and
+#: a physics change moves outcomes by millimetres: docs/reproducibility.md)
+CHANGED_PHYSICS_FACTOR = 1000.0
+
+
+@dataclass(frozen=True)
+class ReplayCheck:
+    """How a re-executed iteration compares with its record."""
+
+    difference: numerics.OutcomeDifference
+    #: the recorded fingerprint (None: a record of an older format)
+    recorded: dict | None
+    #: whether the recording process had this process's numerics (same fingerprint id)
+    same_numerics: bool
+
+
+def check_reexecution(
+    task: Any,
+    record: Mapping[str, Any],
+    cost: float,
+    error: Any,
+    where: str,
+    *,
+    ending: str = "refusing to mix results",
+) -> ReplayCheck:
+    """Compare a re-executed (cost, error) with `record`'s: identical bits on the numerics that
+    recorded it, within ``task.outcome_tolerance`` on others; :class:`ResumeError` (naming the
+    likely cause, both fingerprints and the way forward, then `ending`) otherwise."""
+    current = numerics.fingerprint()
+    recorded = record.get("numerics")
+    recorded = recorded if numerics.is_fingerprint(recorded) else None
+    same = recorded is not None and recorded["id"] == current["id"]
+    difference = numerics.outcome_difference(cost, error, record["cost"], record["error"])
+    tolerance = numerics.EXACT if same else task.outcome_tolerance
+    if not difference.within(tolerance):
+        raise ResumeError(
+            _refusal(task, record, cost, error, where, difference, recorded, current, same)
+            + f"; {ending}"
+        )
+    return ReplayCheck(difference, recorded, same)
+
+
+def _refusal(
+    task: Any,
+    record: Mapping[str, Any],
+    cost: float,
+    error: Any,
+    where: str,
+    difference: numerics.OutcomeDifference,
+    recorded: dict | None,
+    current: dict,
+    same: bool,
+) -> str:
+    unit = getattr(task, "cost_unit", "")
+    tolerance = task.outcome_tolerance
+    head = (
+        f"{where}, iteration {int(record['iteration'])}: re-executing theta={record['theta']} "
+        f"gave cost={float(cost)!r}, error={np.asarray(error).tolist()}; the record says "
+        f"cost={record['cost']!r}, error={record['error']}: {difference.largest:.3g} {unit} "
+        "apart"
+    )
+    if same:
+        return (
+            f"{head}, on the numerics that recorded it ({numerics.describe(current)}), where "
+            "a re-execution must give identical bits. Likely cause: the task's code or physics "
+            "(or a library the fingerprint does not name) changed since the run was recorded. "
+            "Resume it with the icpi that recorded it (config.json's icpi_version), or start a "
+            "new --out"
+        )
+    changes = numerics.fingerprint_changes(recorded, current)
+    recorded_text = numerics.describe(recorded) if recorded else "unknown (an older record)"
+    allowed = f"the task's tolerance of {tolerance.describe(unit)}"
+    if tolerance.atol == 0:
+        cause = (
+            f"task {task.name!r} declares no outcome_tolerance, so other numerics must give "
+            "identical bits; measure its spread (benchmarks/numerics_spread.py) and declare "
+            "Task.outcome_tolerance, or resume on the recording numerics"
+        )
+    elif difference.largest > CHANGED_PHYSICS_FACTOR * tolerance.atol:
+        cause = (
+            f"a difference {difference.largest / tolerance.atol:.3g} times the tolerance is far "
+            "beyond what other numerics do, so the task's code or physics most likely changed "
+            "since the run was recorded (else the numerics: " + "; ".join(changes) + ")"
+        )
+    else:
+        cause = "the numerics changed (" + "; ".join(changes) + ")"
+    return (
+        f"{head}, beyond {allowed} (docs/reproducibility.md). Likely cause: {cause}. Recorded "
+        f"on numerics {recorded_text}; now {numerics.describe(current)}. Way forward: resume "
+        "where the numerics match (the recording machine; `bash scripts/setup.sh` installs "
+        "the locked library versions; the same OPENBLAS_CORETYPE and NPY_DISABLE_CPU_FEATURES), "
+        "or start a new --out"
+    )
+
+
 def episode_finished(records: Sequence[Mapping[str, Any]], iterations: int) -> bool:
     """An episode is finished when iteration K is recorded or its last rollout failed."""
     if not records:
@@ -106,6 +213,8 @@ class RunningEpisode:
         self.best_iteration: int | None = None
         self.next_iteration = 0
         self.failed = False
+        #: what a replay on other numerics found, written with the next record (else None)
+        self.replay_note: dict[str, Any] | None = None
         #: held around every rollout (threads sharing a task's simulation)
         self._simulation = simulation_lock if simulation_lock is not None else nullcontext()
 
@@ -120,10 +229,12 @@ class RunningEpisode:
     def replay(self, records: Sequence[Mapping[str, Any]]) -> None:
         """Rebuild the history from the episode's records (in the current format).
 
-        A deterministic task re-executes every recorded policy and must reproduce its cost,
-        error and executed theta bit for bit (else :class:`ResumeError`). A task that is not
-        deterministic (a real system, ``Task.deterministic`` False) is never re-executed:
-        the recorded outcomes are taken as they are.
+        The history is the recorded one. A deterministic task re-executes every recorded
+        policy: the executed theta must be the recorded one, and cost and error identical on
+        the recording numerics, within ``task.outcome_tolerance`` on others (else
+        :class:`ResumeError`; see the module docstring). A task that is not deterministic (a
+        real system, ``Task.deterministic`` False) is never re-executed: the recorded
+        outcomes, states included, are taken as they are.
         """
         where = f"task {self.task.name!r}, method {self.method_name!r}, instance {self.seed}"
         if self.model is not None:
@@ -133,6 +244,7 @@ class RunningEpisode:
                 f"{where}: task.sample({self.seed}) now gives tau={self.instance.tau}, the "
                 f"record has {records[0]['tau']}; the task changed since the run started"
             )
+        checks: list[ReplayCheck] = []
         for record in records:
             iteration = int(record["iteration"])
             if record["failed"]:
@@ -141,31 +253,36 @@ class RunningEpisode:
                     "it cannot be continued"
                 )
             if self.task.deterministic:
-                rollout = self._reexecute(where, record)
+                rollout, check = self._reexecute(where, record)
+                checks.append(check)
             else:
                 rollout = self._recorded(where, record)
             self.history.append(rollout)
             self._update_best(iteration, rollout.cost)
             self.next_iteration = iteration + 1
+        self.replay_note = _replay_note(self.task, checks)
 
-    def _reexecute(self, where: str, record: Mapping[str, Any]) -> Rollout:
+    def _reexecute(self, where: str, record: Mapping[str, Any]) -> tuple[Rollout, ReplayCheck]:
+        """The recorded rollout, checked by re-executing it (states from the re-execution)."""
         iteration = int(record["iteration"])
         handed = self.task.theta_0 if iteration == 0 else record["rollout_requested_theta"]
         with self._simulation:
             rollout = self.instance.rollout(handed)
-        if not (
-            _same(rollout.cost, record["cost"])
-            and _same(rollout.error, record["error"])
-            and _same(rollout.theta, record["theta"])
-        ):
+        if not _same(rollout.theta, record["theta"]):
             raise ResumeError(
-                f"{where}, iteration {iteration}: re-executing theta={record['theta']} "
-                f"gave cost={rollout.cost!r}, error={rollout.error.tolist()}; the record "
-                f"says cost={record['cost']!r}, error={record['error']}. The simulation "
-                "is not reproducing the recorded run (changed code or library?); refusing "
-                "to mix results; start a new --out"
+                f"{where}, iteration {iteration}: re-executing the recorded request "
+                f"{handed!r} executed theta={rollout.theta.tolist()}, the record says "
+                f"theta={record['theta']}: the task's policy bounds changed since the run was "
+                "recorded; refusing to mix results; start a new --out"
             )
-        return rollout
+        check = check_reexecution(self.task, record, rollout.cost, rollout.error, where)
+        recorded = replace(
+            rollout,
+            cost=float(record["cost"]),
+            error=np.asarray(record["error"], dtype=float),
+            info=dict(record["rollout_info"] or {}),
+        )
+        return recorded, check
 
     def _recorded(self, where: str, record: Mapping[str, Any]) -> Rollout:
         """The rollout a record describes, for a task whose rollouts cannot be re-executed."""
@@ -224,6 +341,7 @@ class RunningEpisode:
             self.failed = True
         self.next_iteration = iteration + 1
         keep_states = rollout is not None and not self.task.deterministic
+        note, self.replay_note = self.replay_note, None
         return {
             "task": self.task.name,
             "method": self.method_name,
@@ -248,8 +366,28 @@ class RunningEpisode:
             "states": rollout.states if keep_states else None,
             "times": rollout.times if keep_states else None,
             "numerics": numerics.fingerprint(),
-            "replay": None,
+            "replay": note,
             "propose_s": propose_s,
             "rollout_s": rollout_s,
             "time": utc_now(),
         }
+
+
+def _replay_note(task: Any, checks: Sequence[ReplayCheck]) -> dict[str, Any] | None:
+    """The ``replay`` note of a replay that re-executed records of other numerics (None when
+    every one came from this process's numerics, or nothing was re-executed)."""
+    if not checks or all(c.same_numerics for c in checks):
+        return None
+    ids = sorted({c.recorded["id"] if c.recorded else "unknown" for c in checks})
+    return {
+        "iterations": len(checks),
+        "numerics": numerics.fingerprint()["id"],
+        "recorded_numerics": [None if i == "unknown" else i for i in ids],
+        "identical": sum(c.difference.identical for c in checks),
+        "max_difference": {
+            "cost": max(c.difference.cost for c in checks),
+            "error": max(c.difference.error for c in checks),
+        },
+        "tolerance": float(task.outcome_tolerance.atol),
+        "unit": str(getattr(task, "cost_unit", "")),
+    }

@@ -2,8 +2,9 @@
 
 For one (task, method, model, instance) episode of a run folder, every iteration's rollout is
 re-executed from its recorded theta (the tasks are deterministic; each re-executed cost and
-error must equal the record bit for bit, else the figure refuses: it would not show the
-run), and drawn in one picture:
+error must equal the record, bit for bit on the numerics that recorded it and within the
+task's tolerance on others, as a resume checks them, else the figure refuses: it would not
+show the run), and drawn in one picture:
 
 * left: the state path s_1..T of every iteration -- the puck's centre on the table plane for
   the slide tasks, the rope tip in the swing plane for the rope tasks -- coloured by
@@ -36,6 +37,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from icpi.errors import InputError
+from icpi.experiments.episodes import ResumeError, check_reexecution
 from icpi.experiments.store import to_jsonable
 from icpi.experiments.summary import Run, load_run, model_label, run_models
 
@@ -125,7 +127,8 @@ def episode_records(
 def replay_episode(
     records: Sequence[Mapping[str, Any]], task: Any, method: str, model: str | None
 ) -> Replayed:
-    """Re-execute every recorded iteration; each result must equal its record exactly."""
+    """Re-execute every recorded iteration; each result must agree with its record (bit for
+    bit on the recording numerics, within the task's tolerance on others)."""
     if not getattr(task, "deterministic", True):
         raise FigureError(
             f"task {task.name!r} is a real system (not deterministic): its rollouts cannot be "
@@ -148,17 +151,13 @@ def replay_episode(
             continue
         # the executed (in-bounds) theta: executing it again gives the recorded rollout
         rollout = instance.rollout(record["theta"])
-        same = to_jsonable(float(rollout.cost)) == to_jsonable(record["cost"]) and to_jsonable(
-            rollout.error
-        ) == to_jsonable(record["error"])
-        if not same:
-            raise FigureError(
-                f"{where}, iteration {number}: re-executing theta={record['theta']} gave "
-                f"cost={rollout.cost!r}, the record says {record['cost']!r}; the simulation "
-                "does not reproduce the run (changed code or library?), so the figure would "
-                "not show it"
-            )
-        iterations.append(Iteration(number, rollout.theta, float(rollout.cost), rollout))
+        try:
+            check_reexecution(task, record, rollout.cost, rollout.error, where,
+                              ending="the figure would not show the run")  # fmt: skip
+        except ResumeError as exc:
+            raise FigureError(str(exc)) from None
+        # the recorded cost (on other numerics the re-executed one is within the tolerance)
+        iterations.append(Iteration(number, rollout.theta, float(record["cost"]), rollout))
     if not any(it.rollout is not None for it in iterations):
         raise FigureError(f"{where}: no rollout of the episode succeeded; nothing to draw")
     return Replayed(task, instance, method, model, iterations)

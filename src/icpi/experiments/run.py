@@ -12,17 +12,26 @@ far is lost.
 
 Resume. Running again into the same folder continues where it stopped: the config must be
 identical (the differing keys are named otherwise); complete episodes are skipped; a partial
-episode is replayed from its records and continues with the next iteration.
+episode is replayed from its records and continues with the next iteration (checked within
+the task's tolerance on other numerics: :mod:`icpi.experiments.episodes`).
+
+Numerics. Every record names the numerics of the process that made it (``numerics``, a
+fingerprint). When a run's records start to come from a second set of numerics (a resume on
+another machine or with other BLAS kernels, a Ray cluster of mixed nodes), a
+:class:`NumericsWarning` says so once per new fingerprint: such a run agrees within each
+task's tolerance, not bit for bit (docs/reproducibility.md), and never mixes silently.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from icpi import numerics
 from icpi.experiments.config import make_config, prepare_folder
 from icpi.experiments.episodes import episode_finished
 from icpi.experiments.executors import (
@@ -43,6 +52,44 @@ from icpi.experiments.store import RESULTS_FILE, ResultWriter, StoreError, group
 
 #: seconds an executor waits for news before the loop checks on its workers again
 POLL_S = 0.5
+
+
+class NumericsWarning(UserWarning):
+    """The records of one run now come from processes of different numerics."""
+
+
+class _NumericsSeen:
+    """The numerics fingerprints a run's records came from; warns at each new one."""
+
+    def __init__(self, folder: Path, records: Sequence[Mapping[str, Any]]) -> None:
+        self.folder = folder
+        self.seen: dict[str | None, dict | None] = {}
+        for record in records:
+            self._key(record.get("numerics"))
+
+    def _key(self, values: Any) -> str | None:
+        key = values["id"] if numerics.is_fingerprint(values) else None
+        self.seen.setdefault(key, values if key is not None else None)
+        return key
+
+    def add(self, record: Mapping[str, Any]) -> None:
+        values = record.get("numerics")
+        key = values["id"] if numerics.is_fingerprint(values) else None
+        if key in self.seen:
+            return
+        earlier = [numerics.describe(v) if v else "unknown (records of an older icpi)"
+                   for v in self.seen.values()]  # fmt: skip
+        self._key(values)
+        if earlier:
+            new = numerics.describe(values) if key else "unknown"
+            warnings.warn(
+                f"{self.folder / RESULTS_FILE}: records now come from {len(self.seen)} sets of "
+                f"numerics: from here on {new}; before, {'; '.join(earlier)}. Such a run agrees "
+                "within each task's tolerance, not bit for bit (docs/reproducibility.md); every "
+                "record names its numerics",
+                NumericsWarning,
+                stacklevel=2,
+            )
 
 
 def run_benchmark(
@@ -78,7 +125,9 @@ def run_benchmark(
         )
     folder = prepare_folder(out, make_config(built, instances, iterations))
     with ResultWriter(folder / RESULTS_FILE) as writer:
-        existing = group_episodes(writer.open())
+        opened = writer.open()
+        seen = _NumericsSeen(folder, opened)
+        existing = group_episodes(opened)
         jobs = _jobs(built, instances, iterations, existing)
         unknown = sorted(set(existing) - {job.key for job in jobs}, key=str)
         if unknown:
@@ -89,7 +138,7 @@ def run_benchmark(
         if progress is not None:
             progress.start(built, instances, iterations, existing)
         pending = [_Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
-        _drive(executor, built, source, pending, writer, progress)
+        _drive(executor, built, source, pending, writer, progress, seen)
     return folder / RESULTS_FILE
 
 
@@ -134,6 +183,7 @@ def _drive(
     pending: list[_Pending],
     writer: ResultWriter,
     progress: BenchmarkProgress | None,
+    seen: _NumericsSeen,
 ) -> None:
     """Keep the executor's slots busy, write every record it sends, until all are done."""
     ids = itertools.count()
@@ -147,6 +197,7 @@ def _drive(
                 executor.submit(job_id, running[job_id].resumable())
             for event in executor.events(POLL_S):
                 if isinstance(event, Record):
+                    seen.add(event.record)
                     running[event.job_id].received.append(writer.write(event.record))
                     if progress is not None:
                         progress.update(event.record)
