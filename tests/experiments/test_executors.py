@@ -306,11 +306,15 @@ def serial_like(tmp_path):
 def test_every_executor_refuses_other_numerics_beyond_the_tolerance(tmp_path, name):
     folder, before = recorded_elsewhere(tmp_path, 3 * FakeTask.outcome_tolerance.atol)
     executor = executors()[name]()
-    with pytest.raises((ResumeError, RuntimeError)) as err:
-        run(folder, executor)
+    with warnings.catch_warnings():
+        # another worker may have started a new episode (on this machine's numerics) first
+        warnings.simplefilter("ignore", NumericsWarning)
+        with pytest.raises((ResumeError, RuntimeError)) as err:
+            run(folder, executor)
     message = str(err.value)
     for needle in ("beyond the task's tolerance of 1e-12 m", "Likely cause: the numerics "
                    "changed (cpu: elsewhere ->", "Recorded on numerics 0123456789ab",
                    "Way forward", "start a new --out"):  # fmt: skip
         assert needle in message, (needle, message)
-    assert read_results(folder) == [check_record("x", r) for r in before]
+    # what was recorded stays as it was
+    assert read_results(folder)[: len(before)] == [check_record("x", r) for r in before]
