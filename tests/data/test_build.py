@@ -8,6 +8,7 @@ import pytest
 from icpi.data import load
 from icpi.data.build import TRAINING_SEED_START, build_dataset
 from icpi.errors import InputError
+from icpi.numerics import fingerprint
 from icpi.tasks.base import PolicySpace, Rollout, Task, TaskInstance
 
 
@@ -58,6 +59,7 @@ def test_build_labels_policies_near_theta_star_and_records_how(tmp_path):
     assert meta["settings"]["search"]["margin"] == 0.05
     assert meta["stats"]["unsolved_instances"] == 0
     assert meta["stats"]["theta_star_on_bound"] == {"distinct": 3, "on_bound": 0}
+    assert meta["numerics"] == fingerprint()  # the numerics that built it
     again = build_dataset(task, n_instances=3, samples_per_instance=4)
     np.testing.assert_array_equal(again.theta, data.theta)  # deterministic
     loaded = load(data.save(tmp_path / "plane.npz"))

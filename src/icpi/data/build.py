@@ -27,6 +27,7 @@ import numpy as np
 from icpi.data.dataset import ExampleRows, ImprovementDataset
 from icpi.data.search import brute_force, on_bound, search_settings
 from icpi.errors import InputError
+from icpi.numerics import fingerprint
 from icpi.tasks.base import PolicySpace, SimulationError, Task
 
 #: benchmark (held-out) instances use seeds below this; training instances use seeds from it
@@ -127,5 +128,8 @@ def build_dataset(
         },
         "build_seconds": round(elapsed, 1),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        # the numerics that built it: a rebuild elsewhere agrees within the task's tolerance
+        # where the search takes the same branches (docs/reproducibility.md)
+        "numerics": fingerprint(),
     }
     return rows.dataset(task.name, task.version, meta)

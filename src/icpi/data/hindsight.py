@@ -53,6 +53,7 @@ import numpy as np
 from icpi.data.build import MAX_REDRAWS, NEAR_SCALE_MAX, NEAR_SCALE_MIN, TRAINING_SEED_START
 from icpi.data.dataset import DatasetError, ExampleRows, ImprovementDataset
 from icpi.errors import InputError
+from icpi.numerics import fingerprint
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
 BUILDER = "icpi.data.hindsight.build_hindsight"
@@ -438,6 +439,9 @@ def build_hindsight(
         },
         "build_seconds": round(elapsed, 1),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        # the numerics that built it: a rebuild elsewhere agrees within the task's tolerance
+        # where the search takes the same branches (docs/reproducibility.md)
+        "numerics": fingerprint(),
     }
     if book is not None:
         meta["settings"]["journal"] = book.path.name
