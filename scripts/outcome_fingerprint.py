@@ -1,13 +1,16 @@
 """Record, or compare against a record, the exact outcomes of fixed rollouts of every task.
 
     .venv/bin/python scripts/outcome_fingerprint.py record FILE.json [--tasks slide,...]
-    .venv/bin/python scripts/outcome_fingerprint.py compare FILE.json
+    .venv/bin/python scripts/outcome_fingerprint.py compare FILE.json [--tolerance]
 
-A refactoring of a task must not change any outcome bit for bit: the shipped datasets and the
-runner's resume check rely on it. This script rolls out a fixed set of policies (the bounds'
-corners and centre, and seeded random ones) on several instances of each task and stores every
-cost, error, final state and number of states as exact hexadecimal floats; `compare` repeats
-the rollouts and lists every difference (exit status 1 if there is one).
+A refactoring of a task must not change any outcome bit for bit on the machine that made the
+record: resume on one machine relies on it. This script rolls out a fixed set of policies (the
+bounds' corners and centre, and seeded random ones) on several instances of each task and
+stores every cost, error, final state and number of states as exact hexadecimal floats, with
+the numerics fingerprint of the process; `compare` repeats the rollouts and lists every
+difference (exit status 1 if there is one). It says when the record came from other numerics;
+with `--tolerance` (a record made on another machine) only differences beyond the task's
+`outcome_tolerance` count (docs/reproducibility.md).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import sys
 import numpy as np
 
 import icpi.tasks
+from icpi import numerics
 
 SEEDS = (0, 1, 7, 23)
 N_RANDOM = 4
@@ -65,31 +69,65 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("mode", choices=("record", "compare"))
     parser.add_argument("file")
-    parser.add_argument("--tasks", default=",".join(icpi.tasks.names()))
+    parser.add_argument("--tasks", default=None, help="comma-separated (default: every task)")
+    parser.add_argument(
+        "--tolerance",
+        action="store_true",
+        help="compare: count only differences beyond each task's outcome_tolerance",
+    )
     args = parser.parse_args()
-    names = [n for n in args.tasks.split(",") if n]
+    simulated = [n for n in icpi.tasks.names() if icpi.tasks.make(n).deterministic]
+    names = [n for n in (args.tasks or ",".join(simulated)).split(",") if n]
     if args.mode == "record":
         record = {name: fingerprint(name) for name in names}
+        record["numerics"] = numerics.fingerprint()
         with open(args.file, "w") as fh:
             json.dump(record, fh, indent=1, sort_keys=True)
-        print(f"recorded {sum(len(v) for v in record.values())} rollouts of {names}")
+        print(f"recorded {sum(len(record[n]) for n in names)} rollouts of {names}")
         return 0
     with open(args.file) as fh:
         record = json.load(fh)
+    then, now_numerics = record.get("numerics"), numerics.fingerprint()
+    if not then or then.get("id") != now_numerics["id"]:
+        changes = numerics.fingerprint_changes(then, now_numerics)
+        print(f"the record came from other numerics ({'; '.join(changes)})")
     differences = 0
     for name in names:
         if name not in record:
             print(f"{name}: not in the record")
             differences += 1
             continue
+        atol = icpi.tasks.make(name).outcome_tolerance.atol if args.tolerance else 0.0
         now = fingerprint(name)
+        largest = 0.0
         for key, expected in record[name].items():
-            if now.get(key) != expected:
+            got = now.get(key)
+            if got == expected:
+                continue
+            gap = _gap(expected, got)
+            largest = max(largest, gap)
+            if gap > atol:
                 differences += 1
-                print(f"{name} {key}: was {expected}, now {now.get(key)}")
-        print(f"{name}: {len(record[name])} rollouts compared")
+                print(f"{name} {key}: was {expected}, now {got}")
+        print(f"{name}: {len(record[name])} rollouts compared, largest difference {largest:.3g}")
     print("identical" if differences == 0 else f"{differences} differences")
     return 0 if differences == 0 else 1
+
+
+def _gap(expected: dict, got: dict | None) -> float:
+    """The largest difference of two outcomes' coordinates (inf: different structure); the sum
+    of every state counts per state."""
+    if got is None or set(expected) != set(got) or "failed" in expected:
+        return float("inf")
+    if expected["n_states"] != got["n_states"]:
+        return float("inf")
+    gap = 0.0
+    for key in ("theta", "cost", "error", "final_state", "states_sum", "last_time"):
+        a = np.array([float.fromhex(v) for v in np.atleast_1d(expected[key])])
+        b = np.array([float.fromhex(v) for v in np.atleast_1d(got[key])])
+        scale = expected["n_states"] if key == "states_sum" else 1
+        gap = max(gap, numerics.max_difference(a, b) / scale)
+    return gap
 
 
 if __name__ == "__main__":

@@ -265,6 +265,7 @@ def executors():
     }
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("name", list(executors()))
 def test_every_executor_resumes_other_numerics_from_the_recorded_history(tmp_path, name):
     """Within the tolerance the resume goes on, from the history the file holds, and says so
@@ -302,6 +303,7 @@ def serial_like(tmp_path):
     return run(tmp_path / "whole", SerialExecutor())
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("name", list(executors()))
 def test_every_executor_refuses_other_numerics_beyond_the_tolerance(tmp_path, name):
     folder, before = recorded_elsewhere(tmp_path, 3 * FakeTask.outcome_tolerance.atol)

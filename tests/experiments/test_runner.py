@@ -97,6 +97,7 @@ def test_clipped_proposals_are_recorded(reference):
         assert np.all(np.array(r["theta"]) <= FakeTask.space.high)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("budget", [0, 1, 4, 7, 13])
 def test_interrupted_run_resumes_to_identical_records(tmp_path, reference, budget):
     counter: dict = {}
@@ -210,6 +211,7 @@ def resume(tmp_path, task=None):
                          instances=[0], iterations=K, out=tmp_path)  # fmt: skip
 
 
+@pytest.mark.numerics
 def test_resume_on_the_same_numerics_must_reproduce_bit_for_bit(tmp_path):
     """A difference far inside the tolerance is refused on the numerics that recorded it:
     there only a change of code or physics can make one."""
@@ -230,6 +232,7 @@ def elsewhere(record):
     record["numerics"] = {"id": "0123456789ab", "cpu": "elsewhere", "numpy": "0.0"}
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("records", ["elsewhere", "unknown"])
 def test_resume_on_other_numerics_accepts_the_tolerance_and_records_it(tmp_path, records):
     """Records of another machine (or of an older format, which does not say) resume when
@@ -261,6 +264,7 @@ def test_resume_on_other_numerics_accepts_the_tolerance_and_records_it(tmp_path,
     assert [r["best_cost"] for r in after] == list(np.minimum.accumulate(costs))
 
 
+@pytest.mark.numerics
 def test_resume_on_other_numerics_refuses_beyond_the_tolerance(tmp_path):
     def moved(record):
         elsewhere(record)
@@ -499,6 +503,7 @@ def test_a_real_system_resumes_from_its_records_and_never_reexecutes(tmp_path):
             and r["instance"] == 0] == list(best)  # fmt: skip
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("name", ["slide", "slide-gc"])
 def test_real_task_resume_reproduces_an_uninterrupted_run(tmp_path, name):
     import icpi.methods
@@ -528,3 +533,46 @@ def test_a_real_system_runs_one_episode_at_a_time(tmp_path):
                       instances=[0], iterations=2, out=tmp_path / "run",
                       executor=ThreadExecutor(2))  # fmt: skip
     assert not (tmp_path / "run").exists()
+
+
+# ------------------------------------------------ the tolerance against a change of physics
+
+
+def slide_gc_run(tmp_path, task):
+    """A slide-gc run of random shooting stopped after its second proposal, its records marked
+    as made on other numerics (so that resume compares within the tolerance)."""
+    import icpi.methods
+
+    method = icpi.methods.make("random-shooting", task)
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark([TaskPlan(task=task, methods={"random-shooting": InterruptAfter(
+            method, {"left": 2})})], instances=[0], iterations=3, out=tmp_path)  # fmt: skip
+    path = tmp_path / "results.jsonl"
+    records = [json.loads(line) for line in lines(path)]
+    for record in records:
+        elsewhere(record)
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    return lambda task: run_benchmark(
+        [TaskPlan(task=task, methods={"random-shooting": icpi.methods.make("random-shooting",
+         task)})], instances=[0], iterations=3, out=tmp_path)  # fmt: skip
+
+
+@pytest.mark.numerics
+def test_the_tolerance_refuses_a_one_percent_friction_change(tmp_path, monkeypatch):
+    """slide-gc's table friction is a constant (no hidden parameter, so only the outcomes can
+    tell): 1 % more friction moves the puck by millimetres, 10^6 times the tolerance."""
+    import icpi.tasks
+    from icpi.tasks import slide
+
+    resume_with = slide_gc_run(tmp_path / "same", icpi.tasks.make("slide-gc"))
+    with pytest.warns(NumericsWarning):
+        resume_with(icpi.tasks.make("slide-gc"))  # the same physics resumes
+    assert read_results(tmp_path / "same")[3]["replay"]["iterations"] == 3
+
+    resume_with = slide_gc_run(tmp_path / "changed", icpi.tasks.make("slide-gc"))
+    monkeypatch.setattr(slide, "GC_FRICTION", slide.GC_FRICTION * 1.01)
+    with pytest.raises(ResumeError) as err:
+        resume_with(icpi.tasks.make("slide-gc"))
+    message = str(err.value)
+    assert "iteration 0" in message and "beyond the task's tolerance" in message
+    assert "the task's code or physics most likely changed" in message

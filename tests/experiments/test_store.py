@@ -229,6 +229,7 @@ def test_a_format1_folder_reads_as_format2(tmp_path):
     assert "model" not in config
 
 
+@pytest.mark.numerics
 def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
     """The format-1 folder was recorded on another machine (an AVX-512 CPU, numerics unknown
     to its records): it resumes within the task's tolerance and says so."""

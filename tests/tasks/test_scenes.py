@@ -1,5 +1,6 @@
 """The task template's files: generated arm models, scene files that open as they are, and
-outcomes that reproduce the shipped datasets bit for bit."""
+outcomes that reproduce the shipped datasets (made on another machine) within each task's
+tolerance, and themselves bit for bit in one process."""
 
 from __future__ import annotations
 
@@ -50,15 +51,50 @@ def _shipped(name: str):
     return datasets.load(path)
 
 
-@pytest.mark.parametrize("name", ["slide", "slide-gc", "rope-swing", "rope-swing-gc"])
-def test_rollouts_reproduce_the_shipped_dataset_bit_for_bit(name: str) -> None:
+SIMULATED = ["slide", "slide-gc", "rope-swing", "rope-swing-gc", "roll-gc"]
+
+
+def _instance(task, dataset, row: int):
+    """The instance of a dataset example: its seed's, or (a hindsight example, whose goal is a
+    guide's outcome) one with the example's goal."""
+    instance = task.sample(int(dataset.instance_seed[row]))
+    if not np.array_equal(instance.goal, dataset.goal[row]):
+        instance = task.instance(dataset.goal[row], seed=int(dataset.instance_seed[row]))
+    return instance
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("name", SIMULATED)
+def test_rollouts_reproduce_the_shipped_dataset_within_the_tolerance(name: str) -> None:
+    """The shipped datasets were made on another machine (an AVX-512 CPU): their outcomes
+    re-roll here within the task's tolerance (docs/reproducibility.md), states included."""
     task = icpi.tasks.make(name)
     dataset = _shipped(name)
     if dataset.task_version != task.version:
         pytest.skip(f"the shipped {name} dataset is of task version {dataset.task_version!r}")
+    atol = task.outcome_tolerance.atol
+    assert atol > 0, f"{name} declares no outcome_tolerance"
     for row in (0, len(dataset) // 2, len(dataset) - 1):
-        instance = task.sample(int(dataset.instance_seed[row]))
+        instance = _instance(task, dataset, row)
         rollout = instance.rollout(dataset.theta[row])
-        np.testing.assert_array_equal(rollout.error, dataset.error[row])
-        assert rollout.cost == dataset.cost[row]
+        np.testing.assert_array_equal(rollout.theta, dataset.theta[row])
         np.testing.assert_array_equal(instance.goal, dataset.goal[row])
+        np.testing.assert_allclose(rollout.error, dataset.error[row], rtol=0, atol=atol)
+        np.testing.assert_allclose(rollout.cost, dataset.cost[row], rtol=0, atol=atol)
+        assert rollout.states.shape == dataset.states[row].shape
+        np.testing.assert_allclose(rollout.states, dataset.states[row], rtol=0, atol=atol)
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("name", SIMULATED)
+def test_rollouts_repeat_bit_for_bit_in_one_process(name: str) -> None:
+    """Two executions of a policy in this process, the second on a freshly compiled scene,
+    agree bit for bit (the promise on one machine with one lock of the dependencies)."""
+    task = icpi.tasks.make(name)
+    dataset = _shipped(name)
+    row = len(dataset) // 3
+    first = _instance(task, dataset, row).rollout(dataset.theta[row])
+    again = _instance(icpi.tasks.make(name), dataset, row).rollout(dataset.theta[row])
+    assert again.cost == first.cost
+    np.testing.assert_array_equal(again.error, first.error)
+    np.testing.assert_array_equal(again.states, first.states)

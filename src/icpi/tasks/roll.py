@@ -77,6 +77,7 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from icpi.numerics import Tolerance
 from icpi.tasks import panda, sim
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
@@ -669,6 +670,11 @@ class RollGoalTask(Task):
     version = VERSION
     cost_unit = "px"
     error_bound = float(max(IMAGE_SIZE))
+    #: px: tracked pixels were identical under other BLAS kernels and after 1e-12 changes of
+    #: theta or of the start state (the image quantises them away); a renderer that rounds
+    #: every colour one level (of 255) differently moved them by up to 0.004 px: about 10
+    #: times that (0.05 px = 0.2 mm on the cloth; docs/reproducibility.md)
+    outcome_tolerance = Tolerance(0.05)
     image_size = IMAGE_SIZE
     #: `icpi dataset build` uses the hindsight builder for this task (paper Sec. 4.4)
     dataset_builder = "hindsight"

@@ -50,6 +50,7 @@ from functools import cache
 import mujoco
 import numpy as np
 
+from icpi.numerics import Tolerance
 from icpi.tasks import sim, ur5e
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
@@ -405,6 +406,11 @@ class _RopeSwingBase(Task):
     #: reach (~1.2 m) plus the longest rod and rope (~2 m) of the base, the goals within 2.1 m
     error_bound = 6.0
     version = VERSION
+    #: m: other BLAS kernels and CPUs left outcomes identical; a 1e-12 relative change of the
+    #: start state (or of theta) moved the tip path by up to 7.4e-11 m after the 4 s swing (the
+    #: rope amplifies it ~50x, it does not blow it up); 10 times that, rounded up
+    #: (docs/reproducibility.md)
+    outcome_tolerance = Tolerance(1e-9)
 
     def simulation(self, tau: dict[str, float]) -> RopeSwingSim:
         """The compiled scene for hidden parameters `tau` (validated by `instance`)."""

@@ -98,6 +98,7 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from icpi.numerics import Tolerance
 from icpi.tasks import panda, sim
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
@@ -587,6 +588,11 @@ class _SlideBase(Task):
     #: slipperiest table (0.35 + 0.7^2 / (2 0.007 g) = 3.9 m) from its start, and every goal is
     #: within 0.85 m of it: 5 m bounds every error (`test_slide_errors_stay_inside_...`)
     error_bound = 5.0
+    #: m: other BLAS kernels moved outcomes by up to 5.4e-13 m (the spline and IK solves go
+    #: through LAPACK), a 1e-12 relative change of theta or of the start state by up to
+    #: 6.4e-12 m; 10 times the largest, rounded up (docs/reproducibility.md). A 1 % friction
+    #: change moves the puck by millimetres
+    outcome_tolerance = Tolerance(1e-10)
 
     def __init__(self, options: SimOptions = SimOptions()) -> None:
         self.options = options
