@@ -22,6 +22,7 @@ import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,8 +71,10 @@ def max_difference(a: Any, b: Any) -> float:
     if x.size == 0:
         return 0.0
     same = (x == y) | (np.isnan(x) & np.isnan(y))
-    gap = np.where(same, 0.0, np.abs(x - y))
-    return float(np.nan_to_num(gap, nan=np.inf).max())
+    with np.errstate(invalid="ignore"):
+        gap = np.where(same, 0.0, np.abs(x - y))
+    gap[np.isnan(gap)] = np.inf  # one side NaN, or inf - inf
+    return float(gap.max())
 
 
 @dataclass(frozen=True)
@@ -129,21 +132,37 @@ def _simd() -> str:
     return "+".join([*__cpu_baseline__[-1:], *found]) or "none"
 
 
+def _blas_owner(path: str) -> str | None:
+    """The installed package a BLAS library came with (its folder under site-packages, e.g.
+    "numpy.libs"), or None for a library outside site-packages (a system BLAS)."""
+    parts = Path(path).parts
+    for marker in ("site-packages", "dist-packages"):
+        if marker in parts and parts.index(marker) + 1 < len(parts):
+            return parts[parts.index(marker) + 1]
+    return None
+
+
 def _blas() -> list[str]:
-    """Every BLAS library loaded (numpy's and scipy's), with the kernel set it runs."""
-    import scipy.linalg  # noqa: F401 - loads scipy's BLAS, which scipy's splines use
+    """numpy's and scipy's BLAS libraries (scipy's splines solve through it), each with the
+    kernel set it runs. Libraries another wheel bundles for itself (OpenCV ships its own
+    OpenBLAS) are left out: they compute no outcome, and whether one is loaded yet depends on
+    what the process imported."""
+    import scipy.linalg  # noqa: F401 - loads scipy's BLAS
 
     try:
         from threadpoolctl import threadpool_info
     except ImportError:  # pragma: no cover - threadpoolctl is a dependency
         return [str(np.show_config(mode="dicts")["Build Dependencies"]["blas"].get("name"))]
-    found = []
+    found = set()
     for lib in threadpool_info():
         if lib.get("user_api") != "blas":
             continue
-        owner = os.path.basename(os.path.dirname(str(lib.get("filepath", ""))))
-        found.append(
-            f"{lib.get('internal_api')} {lib.get('version')} {lib.get('architecture')} ({owner})"
+        owner = _blas_owner(str(lib.get("filepath", "")))
+        if owner is not None and not owner.lower().startswith(("numpy", "scipy")):
+            continue
+        found.add(
+            f"{lib.get('internal_api')} {lib.get('version')} {lib.get('architecture')} "
+            f"({owner or 'system'})"
         )
     return sorted(found)
 
