@@ -14,7 +14,10 @@ held-out instances 0 and 1, and stores each outcome (cost, error, tracked states
 hexadecimal floats with the numerics fingerprint of the process (`icpi.numerics`).
 `--perturb-theta REL` scales every theta component by 1 +- REL (a fixed random sign);
 `--perturb-state REL` scales the starting state (all but time) of every native MuJoCo call by
-1 +- REL: rounding-sized changes, to see whether a task amplifies them.
+1 +- REL: rounding-sized changes, to see whether a task amplifies them; `--keep-joints NAMES`
+leaves the positions of those joints as the task set them (the slide puck's height, set
+exactly onto the table: 1e-14 m lower starts its table contact a step earlier, see
+docs/reproducibility.md).
 
 `compare A B...` prints, per task, how far each record B (or ``shipped``: the dataset files'
 own cost, error and states, recorded on the machine that built them) is from A: the largest
@@ -78,15 +81,20 @@ def cases(name: str, stride: int) -> list[tuple[str, int, np.ndarray | None, np.
     return out
 
 
-def perturb_states(rel: float) -> None:
-    """Make every `sim.native_rollout` start from its state scaled by 1 +- rel (time kept)."""
+def perturb_states(rel: float, keep: tuple[str, ...] = ()) -> None:
+    """Make every `sim.native_rollout` start from its state scaled by 1 +- rel (time kept, and
+    the positions of the joints named in `keep`)."""
     original = sim.native_rollout
     rng = np.random.default_rng(99)
 
     def perturbed(model, data, initial_state, control, **kwargs):
         state = np.array(initial_state, dtype=float)
         sign = rng.choice([-1.0, 1.0], size=state.size - 1)
-        state[1:] = state[1:] * (1.0 + rel * sign)
+        scaled = state[1:] * (1.0 + rel * sign)
+        for name in keep:
+            column = int(model.joint(name).qposadr[0])
+            scaled[column] = state[1 + column]
+        state[1:] = scaled
         return original(model, data, state, control, **kwargs)
 
     sim.native_rollout = perturbed
@@ -94,7 +102,7 @@ def perturb_states(rel: float) -> None:
 
 def record(args: argparse.Namespace) -> int:
     if args.perturb_state:
-        perturb_states(args.perturb_state)
+        perturb_states(args.perturb_state, tuple(filter(None, args.keep_joints.split(","))))
     rng = np.random.default_rng(7)
     out: dict = {
         "fingerprint": numerics.fingerprint(),
@@ -212,6 +220,9 @@ def main() -> int:
     rec.add_argument("--stride", type=int, default=10, help="every N-th dataset example")
     rec.add_argument("--perturb-theta", type=float, default=0.0, metavar="REL")
     rec.add_argument("--perturb-state", type=float, default=0.0, metavar="REL")
+    rec.add_argument(
+        "--keep-joints", default="", metavar="NAMES", help="joints whose start position is kept"
+    )
     cmp_ = sub.add_parser("compare", help="differences of records B... from record A")
     cmp_.add_argument("base", metavar="A")
     cmp_.add_argument("others", nargs="+", metavar="B", help="record files, or 'shipped'")

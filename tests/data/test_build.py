@@ -1,4 +1,5 @@
-"""build_dataset on a cheap analytic task: labels, seeds, meta, determinism."""
+"""build_dataset on a cheap analytic task (labels, seeds, meta, determinism), and rebuilds of
+shipped datasets made on another machine."""
 
 from __future__ import annotations
 
@@ -72,3 +73,35 @@ def test_build_labels_policies_near_theta_star_and_records_how(tmp_path):
 def test_bad_build_arguments_are_refused(kwargs):
     with pytest.raises(InputError):
         build_dataset(_Plane(), **kwargs)
+
+
+#: theta* of a rebuild on other numerics, as a fraction of each parameter's range: measured up
+#: to 8.5e-13 (slide-gc's 30 instances rebuilt with OpenBLAS's Sandybridge kernels on an AVX2
+#: CPU vs the shipped AVX-512 build; every search took the same branches), with a margin
+#: (docs/reproducibility.md); a search that took another branch lands ~1e-2 apart
+THETA_STAR_TOLERANCE = 1e-9
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("name", ["slide", "slide-gc"])
+def test_a_rebuild_agrees_with_the_shipped_dataset_within_the_tolerance(name):
+    """The shipped dataset was built on another machine: rebuilding its first two training
+    instances here finds the same theta* (the same search branches) within the tolerance, and
+    the same examples within the task's outcome tolerance."""
+    import icpi.tasks
+    from icpi.data import dataset as datasets
+
+    task = icpi.tasks.make(name)
+    shipped = datasets.load(datasets.shipped_path(name))
+    rebuilt = build_dataset(task, n_instances=2)
+    rows = np.isin(shipped.instance_seed, rebuilt.instance_seed)
+    assert rows.sum() == len(rebuilt) == 20
+    np.testing.assert_array_equal(shipped.instance_seed[rows], rebuilt.instance_seed)
+    width = task.space.width
+    np.testing.assert_allclose(rebuilt.theta_star / width, shipped.theta_star[rows] / width,
+                               rtol=0, atol=THETA_STAR_TOLERANCE)  # fmt: skip
+    np.testing.assert_allclose(rebuilt.theta / width, shipped.theta[rows] / width, rtol=0,
+                               atol=THETA_STAR_TOLERANCE)  # fmt: skip
+    atol = task.outcome_tolerance.atol
+    np.testing.assert_allclose(rebuilt.error, shipped.error[rows], rtol=0, atol=atol)
+    np.testing.assert_allclose(rebuilt.cost, shipped.cost[rows], rtol=0, atol=atol)
