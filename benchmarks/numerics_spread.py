@@ -11,7 +11,7 @@
 `record` rolls out, for every task, every `--stride`-th example of its shipped dataset (that
 example's instance and theta) and the fixed policies of `scripts/outcome_fingerprint.py` on
 held-out instances 0 and 1, and stores each outcome (cost, error, tracked states) as exact
-hexadecimal floats with the numerics fingerprint of the process (`icpi.numerics`).
+hexadecimal floats with the numerics fingerprint of the process (`icpi.tasks.numerics`).
 `--perturb-theta REL` scales every theta component by 1 +- REL (a fixed random sign);
 `--perturb-state REL` scales the starting state (all but time) of every native MuJoCo call by
 1 +- REL: rounding-sized changes, to see whether a task amplifies them; `--keep-joints NAMES`
@@ -37,9 +37,8 @@ from pathlib import Path
 import numpy as np
 
 import icpi.tasks
-from icpi import numerics
 from icpi.data import dataset as datasets
-from icpi.tasks import sim
+from icpi.tasks import numerics, sim
 
 TASKS = ("slide", "slide-gc", "rope-swing", "rope-swing-gc", "roll-gc")
 HELD_OUT = (0, 1)

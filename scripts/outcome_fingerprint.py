@@ -22,7 +22,7 @@ import sys
 import numpy as np
 
 import icpi.tasks
-from icpi import numerics
+from icpi.tasks import numerics
 
 SEEDS = (0, 1, 7, 23)
 N_RANDOM = 4

@@ -9,8 +9,8 @@ import pytest
 from icpi.data import load
 from icpi.data.build import TRAINING_SEED_START, build_dataset
 from icpi.errors import InputError
-from icpi.numerics import fingerprint
 from icpi.tasks.base import PolicySpace, Rollout, Task, TaskInstance
+from icpi.tasks.numerics import fingerprint
 
 
 class _Plane(Task):

@@ -27,7 +27,7 @@ import numpy as np
 from icpi.data.dataset import ExampleRows, ImprovementDataset
 from icpi.data.search import brute_force, on_bound, search_settings
 from icpi.errors import InputError
-from icpi.numerics import fingerprint
+from icpi.tasks import numerics
 from icpi.tasks.base import PolicySpace, SimulationError, Task
 
 #: benchmark (held-out) instances use seeds below this; training instances use seeds from it
@@ -130,6 +130,6 @@ def build_dataset(
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         # the numerics that built it: a rebuild elsewhere agrees within the task's tolerance
         # where the search takes the same branches (docs/reproducibility.md)
-        "numerics": fingerprint(),
+        "numerics": numerics.fingerprint(),
     }
     return rows.dataset(task.name, task.version, meta)

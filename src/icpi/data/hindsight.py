@@ -53,7 +53,7 @@ import numpy as np
 from icpi.data.build import MAX_REDRAWS, NEAR_SCALE_MAX, NEAR_SCALE_MIN, TRAINING_SEED_START
 from icpi.data.dataset import DatasetError, ExampleRows, ImprovementDataset
 from icpi.errors import InputError
-from icpi.numerics import fingerprint
+from icpi.tasks import numerics
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
 BUILDER = "icpi.data.hindsight.build_hindsight"
@@ -154,13 +154,13 @@ def simulated_runs(task: Task) -> tuple[RunGuide, RunAlternative]:
 
     def run_guide(theta: np.ndarray, seed: int) -> Rollout:
         try:
-            instance = task.instance(None, seed=seed)  # type: ignore[attr-defined]
+            instance = task.instance(None, seed=seed)
         except (TaskError, TypeError):
             instance = task.sample(seed)
         return instance.rollout(theta)
 
     def run_alternative(theta: np.ndarray, goal: np.ndarray, seed: int) -> Rollout:
-        return task.instance(goal, seed=seed).rollout(theta)  # type: ignore[attr-defined]
+        return task.instance(goal, seed=seed).rollout(theta)
 
     return run_guide, run_alternative
 
@@ -433,7 +433,7 @@ def build_hindsight(
             "failed_guide_rollouts": failures["guide"],
             "failed_alternative_rollouts": failures["alternative"],
             "guides_outside_goal_region": outside["guide"],
-            "cost_unit": str(getattr(task, "cost_unit", "m")),
+            "cost_unit": str(task.cost_unit),
             "cost": {"median": float(np.median(costs)), "max": float(costs.max())},
             "goal_spread": [float(v) for v in spread],
         },
@@ -441,7 +441,7 @@ def build_hindsight(
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         # the numerics that built it: a rebuild elsewhere agrees within the task's tolerance
         # where the search takes the same branches (docs/reproducibility.md)
-        "numerics": fingerprint(),
+        "numerics": numerics.fingerprint(),
     }
     if book is not None:
         meta["settings"]["journal"] = book.path.name

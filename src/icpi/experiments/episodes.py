@@ -15,7 +15,7 @@ Replay. A partial episode is rebuilt from its records, and always continues from
 *recorded* history: every later proposal is a function of what the file holds. A
 deterministic task re-executes each recorded policy to check the record (and to get back the
 tracked states, which its records do not keep): on the numerics that recorded it (the same
-:func:`icpi.numerics.fingerprint` id) cost and error must be identical, bit for bit; on other
+:func:`icpi.tasks.numerics.fingerprint` id) cost and error must be identical, bit for bit; on other
 numerics (another CPU, BLAS kernel or library version, or a record of an older format that
 does not say) within the task's ``outcome_tolerance``; anything else is a
 :class:`ResumeError` naming the likely cause, both fingerprints and the way forward. A replay
@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from icpi import numerics
 from icpi.errors import IcpiError
 from icpi.experiments.store import to_jsonable, utc_now
 from icpi.methods.base import Method
+from icpi.tasks import numerics
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
 
@@ -137,7 +137,7 @@ def _refusal(
     current: dict,
     same: bool,
 ) -> str:
-    unit = getattr(task, "cost_unit", "")
+    unit = task.cost_unit
     tolerance = task.outcome_tolerance
     head = (
         f"{where}, iteration {int(record['iteration'])}: re-executing theta={record['theta']} "
@@ -389,5 +389,5 @@ def _replay_note(task: Any, checks: Sequence[ReplayCheck]) -> dict[str, Any] | N
             "error": max(c.difference.error for c in checks),
         },
         "tolerance": float(task.outcome_tolerance.atol),
-        "unit": str(getattr(task, "cost_unit", "")),
+        "unit": str(task.cost_unit),
     }

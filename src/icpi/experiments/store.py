@@ -8,7 +8,7 @@ A run folder holds
 * ``results.jsonl`` -- one JSON object per executed iteration (fields below), appended,
   flushed and fsynced as soon as the iteration is done, so a killed run loses at most the
   iterations in flight.
-* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.experiments.report`).
+* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`).
 
 Both files are checked on read against the schemas below (:data:`RECORD_SCHEMA`,
 :data:`CONFIG_SCHEMA`, the one place the formats are written down: the tables here are
@@ -18,7 +18,7 @@ cannot hold (NaN) is one :class:`StoreError` naming the file, the line and the k
 schema does not know are kept as they are.
 
 Formats. Format 3 (this version) gives each record the numerics fingerprint of the process
-that executed its rollout (``numerics``, :func:`icpi.numerics.fingerprint`) and, on the first
+that executed its rollout (``numerics``, :func:`icpi.tasks.numerics.fingerprint`) and, on the first
 record an episode writes after it was replayed on other numerics, what the replay found
 (``replay``; docs/reproducibility.md). A format-2 record is read as format 3 with
 ``numerics`` and ``replay`` null: numerics unknown, so a resume compares its outcomes within
@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from icpi.errors import InputError
-from icpi.numerics import is_fingerprint
+from icpi.tasks.numerics import is_fingerprint
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.jsonl"
@@ -233,7 +233,7 @@ RECORD_SCHEMA: tuple[Field, ...] = (
         FINGERPRINT | NULL,
         "numerics fingerprint of the process that executed the rollout (``id``, CPU, SIMD, "
         "libc, Python, numpy, BLAS kernels, MuJoCo, environment: "
-        ":func:`icpi.numerics.fingerprint`); null in a record of an older format",
+        ":func:`icpi.tasks.numerics.fingerprint`); null in a record of an older format",
         since=3,
     ),
     Field(
