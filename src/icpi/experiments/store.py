@@ -17,22 +17,28 @@ key, a value of the wrong type, a line that is not a JSON object or a float that
 cannot hold (NaN) is one :class:`StoreError` naming the file, the line and the key. Keys the
 schema does not know are kept as they are.
 
-Formats. Format 3 (this version) came with chat models: the spec ``openai:MODEL`` now
-selects the chat API and ``openai-text:MODEL`` raw completion, each record says which API its
-model was asked through (``api``), and the config records the chat system message
-(``system``) and the request parameters never sent (``omit_params``). In formats 1 and 2
-``openai:MODEL`` was raw completion: their configs and records read it as
-``openai-text:MODEL`` (and ``api`` as "completions" for every model), so an old folder resumes
-with the API it used and its report names it; they had no system message and omitted
-nothing. Format 2 gave each record the method's own request (``requested_theta``,
+Formats. Format 3 (this version) came with chat models and numerics fingerprints. The spec
+``openai:MODEL`` now selects the chat API and ``openai-text:MODEL`` raw completion, each record
+says which API its model was asked through (``api``) and its own format (``format``), and the
+config records the chat system message (``system``) and the request parameters never sent
+(``omit_params``). Each record also gives the numerics fingerprint of the process that executed
+its rollout (``numerics``, :func:`icpi.tasks.numerics.fingerprint`) and, on the first record an
+episode writes after it was replayed on other numerics, what the replay found (``replay``;
+docs/reproducibility.md). In formats 1 and 2 ``openai:MODEL`` was raw completion: their configs
+and records read it as ``openai-text:MODEL`` (and ``api`` as that spec selects), so an old
+folder resumes with the API it used and its report names it; they had no system message
+and omitted nothing; their records read with ``numerics`` and ``replay`` null: numerics
+unknown, so a resume compares their outcomes within the task's tolerance, as for any other
+numerics. Format 2 gave each record the method's own request (``requested_theta``,
 ``clipped``) and, beside it, what the rollout was handed (``rollout_requested_theta``,
 ``rollout_clipped``). Format 1 (the first release) had only ``requested_theta`` and
 ``clipped``, and they described the rollout's input; a format-1 record is read with the
 method's request taken from its ``proposal`` info (``requested_theta``, recorded by every
 method that clips its own request) when there is one. A format-1 config had one ``model``
 instead of ``models`` and no ``options``. Old run folders are read (and resumed) through these
-rules; nothing is rewritten (records appended on resume are format 3, and a reader tells them
-apart by their ``api`` key).
+rules, one format after the other; nothing is rewritten (records appended on resume are format
+3, and a reader tells them apart by their ``format`` key). A folder of format 3 is refused by an
+icpi that reads only formats 1-2.
 
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
 that was written, bit for bit (resume relies on this). The file is strict JSON: a
@@ -68,6 +74,7 @@ from typing import Any
 import numpy as np
 
 from icpi.errors import InputError
+from icpi.tasks.numerics import is_fingerprint
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.jsonl"
@@ -147,6 +154,7 @@ OBJECT_MAP = Kind("{str: object | null}", _dict_of(lambda x: x is None or isinst
 OPTIONS = Kind("{str: {str: value}}", _dict_of(lambda x: isinstance(x, dict)))
 CONSTRAIN = Kind('"auto" | "on" | "off"', lambda v: v in ("auto", "on", "off"))
 API = Kind('"chat" | "completions"', lambda v: v in ("chat", "completions"))
+FINGERPRINT = Kind("{id: str, ...}", is_fingerprint)
 
 
 @dataclass(frozen=True)
@@ -242,6 +250,23 @@ RECORD_SCHEMA: tuple[Field, ...] = (
         Kind("3", lambda v: _is_int(v) and v == 3),
         "the record's format; absent before format 3 (a reader tells formats 1 and 2 apart by "
         "their keys)",
+        since=3,
+    ),
+    Field(
+        "numerics",
+        FINGERPRINT | NULL,
+        "numerics fingerprint of the process that executed the rollout (``id``, CPU, SIMD, "
+        "libc, Python, numpy, BLAS kernels, MuJoCo, environment: "
+        ":func:`icpi.tasks.numerics.fingerprint`); null in a record of an older format",
+        since=3,
+    ),
+    Field(
+        "replay",
+        OBJECT | NULL,
+        "set on the first record after the episode's earlier records were re-executed on "
+        "other numerics than recorded them: ``iterations``, ``numerics`` (this process's id), "
+        "``recorded_numerics`` (their ids, null: unknown), ``identical`` (bit-identical ones), "
+        "``max_difference`` (cost, error), ``tolerance``, ``unit``; else null",
         since=3,
     ),
     Field("propose_s", SECONDS, "wall time of the proposal (s); 0 at iteration 0"),
@@ -374,7 +399,7 @@ def check_fields(
 def record_format(record: Mapping[str, Any]) -> int:
     """The newest format whose added keys the record holds (1 when it holds none); a record
     of format 3 and later also says its format."""
-    return max([1, *(f.since for f in RECORD_SCHEMA if f.name in record)])
+    return max((f.since for f in RECORD_SCHEMA if f.name in record), default=1)
 
 
 def check_record(where: str, record: Any) -> dict:
@@ -385,10 +410,23 @@ def check_record(where: str, record: Any) -> dict:
     fmt = record_format(record)
     check_fields(where, record, RECORD_SCHEMA, fmt)
     if fmt == 1:
-        record = _upgrade_record(record)
+        record = _upgrade_record_1(record)
     if fmt <= 2:
         record = _upgrade_record_2(record)
     return record
+
+
+def model_api(spec: str | None) -> str | None:
+    """The API a model spec selects ("chat", "completions"); None without a model or for a
+    spec that names no API (a model built by a custom factory)."""
+    if spec is None:
+        return None
+    from icpi.llm import LLMError, spec_api
+
+    try:
+        return spec_api(spec)
+    except LLMError:
+        return None
 
 
 def renamed_spec(spec: str) -> str:
@@ -399,19 +437,25 @@ def renamed_spec(spec: str) -> str:
     return spec
 
 
-def _upgrade_record_2(old: Mapping[str, Any]) -> dict:
-    """A format-2 record in format 3: every model of those formats was asked through raw
-    completion, and ``openai:`` named it."""
-    record = dict(old)
-    model = record.get("model")
-    record["model"] = renamed_spec(model) if isinstance(model, str) else model
-    record["api"] = None if model is None else "completions"
-    record["format"] = FORMAT
+def _ordered(record: Mapping[str, Any]) -> dict:
+    """The schema's fields in the order written, then any others."""
     ordered = {name: record[name] for name in RECORD_FIELDS}
     return ordered | {k: v for k, v in record.items() if k not in ordered}
 
 
-def _upgrade_record(old: Mapping[str, Any]) -> dict:
+def _upgrade_record_2(old: Mapping[str, Any]) -> dict:
+    """A format-2 record in format 3: every model of those formats was asked through raw
+    completion, and ``openai:`` named it; the numerics that made it are unknown, and it says
+    nothing about a replay."""
+    record = dict(old)
+    model = record.get("model")
+    record["model"] = renamed_spec(model) if isinstance(model, str) else model
+    record["api"] = model_api(record["model"])
+    record["format"] = FORMAT
+    return _ordered({**record, "numerics": None, "replay": None})
+
+
+def _upgrade_record_1(old: Mapping[str, Any]) -> dict:
     """A format-1 record in format 2: its ``requested_theta`` and ``clipped`` were what the
     rollout was handed; the method's request is in its proposal info when it clipped it."""
     record = dict(old)
@@ -426,8 +470,7 @@ def _upgrade_record(old: Mapping[str, Any]) -> dict:
     )
     record["states"] = None
     record["times"] = None
-    ordered = {name: record[name] for name in RECORD_FIELDS if name in record}
-    return ordered | {k: v for k, v in record.items() if k not in ordered}
+    return record
 
 
 def check_config(where: str, config: Any) -> dict:
