@@ -140,7 +140,8 @@ def test_a_hanging_executor_is_killed_at_the_timeout(tmp_path: Path) -> None:
     )
     executor = CommandExecutor(command, timeout_s=1.0)
     started = time.perf_counter()
-    with pytest.raises(ExecutorError, match="did not answer within 1 s and was killed.*moving"):
+    stopped = "did not answer within 1 s and was stopped.*SIGTERM.*moving"
+    with pytest.raises(ExecutorError, match=stopped):
         executor.execute(request())
     assert time.perf_counter() - started < 20
 

@@ -20,12 +20,44 @@ gets back the tracked states. Two kinds, chosen with ``--executor``:
     * ``{"video": "PATH"}``: a video of the execution from the top-down camera; icpi tracks the
       ball in every frame itself (`icpi.tasks.real.tracker`), the last frame giving the final state.
 
-    An optional ``"info": {...}`` object is kept with the rollout. The command must exit with
-    status 0 within the timeout (``--executor-timeout``, default `DEFAULT_TIMEOUT_S` = 120 s:
-    a strike, the ball rolling to rest and the camera's processing); a timeout (the command is
-    killed with its process group), a non-zero exit, output that is not one such JSON object,
-    a wrong shape, a pixel outside the image or a non-finite value each raise one
-    :class:`ExecutorError` naming the command and what it returned.
+    An optional ``"info": {...}`` object is kept with the rollout (up to `MAX_INFO_BYTES` of
+    JSON; a larger one is replaced by a note, the execution is kept). The command must exit
+    with status 0 within the timeout (``--executor-timeout``, default `DEFAULT_TIMEOUT_S` =
+    120 s: a strike, the ball rolling to rest and the camera's processing).
+
+    What a call may leave behind, and what icpi does with it (the one place this is written
+    down; docs/real-systems.md says the same for users):
+
+    * *Exit status.* 0 with a valid answer: the execution. Non-zero: the command says it did
+      not execute theta (an arm fault, a camera that dropped out); the call is recorded as
+      failed and a rerun executes the same policy again. Exit 0 with an answer that is not
+      valid: the robot probably moved, so the call's outcome is unknown (below).
+    * *Untrusted output.* stdout and stderr are bytes: they are decoded as UTF-8 with every
+      invalid byte replaced by U+FFFD (never an error), and quoted with Python's repr in
+      messages (one line, at most `_QUOTE` characters). stdout is read up to
+      `MAX_REPLY_BYTES`; more stops the command. The answer is parsed as JSON nested at
+      most `MAX_JSON_DEPTH` levels, with no number longer than `MAX_NUMBER_CHARS`
+      characters (checked before any conversion); NaN and infinities are refused by name.
+      Anything else that is not one answer above (unknown keys, a wrong shape, a pixel
+      outside the image, a video that cannot be tracked) is one :class:`ExecutorError` line
+      naming the command and quoting what it returned.
+    * *Processes.* The command runs under a guard (`icpi.tasks.real.guard`) in a process
+      group of its own. When the command exits, whatever it left running in its group (a
+      helper that still holds stdout) gets SIGTERM and, `STOP_GRACE_S` later, SIGKILL, and
+      the answer already printed is used. A call that is stopped -- the timeout, Ctrl-C,
+      SIGTERM or SIGHUP of icpi -- has its whole group sent SIGTERM and, after
+      `STOP_GRACE_S`, SIGKILL; icpi waits for that (so a driver has `STOP_GRACE_S` seconds to
+      bring the robot to a safe stop on SIGTERM) and then says what happened. If icpi itself
+      is killed (kill -9), the guard sees its watch pipe close and does the same. A command
+      that answered but has not exited at the timeout is stopped and its answer kept.
+
+    Every call ends in one of the `CALL_STATES`, carried by the exception that ended it
+    (`call_state`): "not started" (the command never ran), "failed" (it exited non-zero),
+    "unknown" (it ran, and no usable answer came back: stopped or nonsense) -- or it returned
+    an :class:`Execution` ("executed"). The journals of runs (`icpi.experiments.executions`)
+    and collections (`icpi.data.hindsight`) record the call's intent before it starts and
+    this outcome after it; a call whose outcome is unknown is not executed again without
+    asking (``--reexecute-unfinished`` / ``--skip-unfinished``).
 
 ``--executor manual`` (:class:`ManualExecutor`)
     icpi prints theta and asks the operator for the ball's final pixel "u v" (also "u,v"),
@@ -44,6 +76,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import selectors
 import shlex
 import shutil
 import signal
@@ -51,7 +85,8 @@ import subprocess
 import sys
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -59,22 +94,57 @@ from typing import IO, Any
 import numpy as np
 
 from icpi.errors import IcpiError, InputError
+from icpi.tasks.real import guard
+from icpi.tasks.real.interrupts import Interrupted, interruptible
 from icpi.tasks.real.tracker import BallTracker, TrackingError, track_video
 
 #: seconds a command executor may take for one rollout (``--executor-timeout``)
 DEFAULT_TIMEOUT_S = 120.0
+#: seconds between SIGTERM and SIGKILL when a call is stopped (or its leftovers are)
+STOP_GRACE_S = 5.0
+#: the most bytes of stdout read from a command (an answer is far smaller)
+MAX_REPLY_BYTES = 4 * 1024 * 1024
+#: the most bytes of stderr kept (its end: the last lines say what went wrong)
+MAX_STDERR_BYTES = 64 * 1024
+#: how deeply an answer's JSON may nest ({"states": [[u, v]]} is 3; "info" may add some)
+MAX_JSON_DEPTH = 32
+#: the longest number literal accepted in an answer, characters (checked before conversion)
+MAX_NUMBER_CHARS = 40
+#: the most bytes of JSON an answer's "info" may take in a record
+MAX_INFO_BYTES = 64 * 1024
 #: the ``--executor`` value that asks the operator instead of running a command
 MANUAL = "manual"
 #: characters of a command's output or stderr quoted in an error message
 _QUOTE = 300
+#: seconds icpi reads a pipe that is still open after the command's guard has ended
+_DRAIN_S = 1.0
+#: seconds between two looks at a running command
+_POLL_S = 0.05
+
+#: how an executor call ended: executed (an Execution), or the `ExecutorError.call_state` /
+#: `Interrupted.call_state` of the exception that ended it
+NOT_STARTED, FAILED, UNKNOWN, EXECUTED = "not started", "failed", "unknown", "executed"
+CALL_STATES = (NOT_STARTED, FAILED, UNKNOWN, EXECUTED)
 
 
 class ExecutorError(IcpiError, RuntimeError):
-    """An executor that failed or answered something that is not a valid execution."""
+    """An executor that failed or answered something that is not a valid execution.
+
+    `call_state` says whether the policy may have been executed: "not started", "failed"
+    (the executor said it did not execute it: a non-zero exit) or "unknown"."""
+
+    def __init__(self, message: str, call_state: str = UNKNOWN) -> None:
+        super().__init__(message)
+        self.call_state = call_state
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (str(self), self.call_state))
 
 
 class OperatorStopped(IcpiError):
     """The operator ended the input (end of file) instead of giving an outcome."""
+
+    call_state = FAILED
 
 
 @dataclass(frozen=True)
@@ -113,6 +183,22 @@ def _quote(text: str) -> str:
     return repr(text if len(text) <= _QUOTE else text[:_QUOTE] + " ...")
 
 
+def _clip(text: str) -> str:
+    """Text already on one line (a repr), cut to `_QUOTE` characters."""
+    return text if len(text) <= _QUOTE else text[:_QUOTE] + " ..."
+
+
+def _json(value: object) -> str:
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):  # pragma: no cover - parsed JSON always dumps
+        return repr(value)
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def check_pixels(
     value: object, where: str, image_size: tuple[int, int] | None = None
 ) -> np.ndarray:
@@ -121,18 +207,13 @@ def check_pixels(
     if not isinstance(value, list) or not value:
         raise ExecutorError(
             f"{where}: 'states' must be a non-empty list of [u, v] pixel pairs, "
-            f"got {_quote(json.dumps(value))}"
+            f"got {_quote(_json(value))}"
         )
     rows = []
     for i, pair in enumerate(value):
-        if (
-            not isinstance(pair, list)
-            or len(pair) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair)
-        ):
+        if not isinstance(pair, list) or len(pair) != 2 or not all(map(_is_number, pair)):
             raise ExecutorError(
-                f"{where}: states[{i}] must be a pair of numbers [u, v], got "
-                f"{_quote(json.dumps(pair))}"
+                f"{where}: states[{i}] must be a pair of numbers [u, v], got {_quote(_json(pair))}"
             )
         if not all(math.isfinite(v) for v in pair):
             raise ExecutorError(f"{where}: states[{i}] is not finite: {pair}")
@@ -162,15 +243,219 @@ def check_times(value: object, count: int, where: str) -> np.ndarray | None:
     if (
         not isinstance(value, list)
         or len(value) != count
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        or not all(map(_is_number, value))
         or not all(math.isfinite(v) for v in value)
         or any(b < a for a, b in zip(value, value[1:], strict=False))
     ):
         raise ExecutorError(
             f"{where}: 'times' must be {count} finite, non-decreasing seconds (one per state), "
-            f"got {_quote(json.dumps(value))}"
+            f"got {_quote(_json(value))}"
         )
     return np.array(value, dtype=float)
+
+
+# --------------------------------------------------------------- the answer: untrusted bytes
+
+#: a JSON string (possibly unterminated) or a bracket: what `json_depth` counts
+_STRUCTURE = re.compile(r'"(?:[^"\\]++|\\.)*+"?|[\[\]{}]', re.DOTALL)
+
+
+class _TooLong(Exception):
+    def __init__(self, literal: str) -> None:
+        self.literal = literal
+
+
+def _bounded_number(convert: type) -> Any:
+    def parse(literal: str) -> Any:
+        if len(literal) > MAX_NUMBER_CHARS:
+            raise _TooLong(literal)
+        return convert(literal)
+
+    return parse
+
+
+def json_depth(text: str, limit: int = MAX_JSON_DEPTH) -> int:
+    """How deeply `text` nests arrays and objects (brackets inside strings do not count);
+    counting stops above `limit`."""
+    depth = deepest = 0
+    for match in _STRUCTURE.finditer(text):
+        char = match.group()
+        if char in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > limit:
+                    break
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
+def decode_output(data: bytes) -> tuple[str, int]:
+    """`data` as text (UTF-8, every invalid byte replaced by U+FFFD) and how many bytes
+    were replaced."""
+    text = data.decode("utf-8", errors="replace")
+    replaced = text.count("\ufffd") - data.decode("utf-8", errors="ignore").count("\ufffd")
+    return text, replaced
+
+
+def parse_reply(out: bytes, where: str) -> dict[str, Any]:
+    """A command's stdout as one answer object (checked keys), or one ExecutorError line."""
+    text, replaced = decode_output(out)
+    shown = _quote(text)
+    if replaced:
+        shown += f" ({replaced} byte(s) that are not UTF-8 shown as U+FFFD)"
+    if not text.strip():
+        raise ExecutorError(f"{where} printed nothing on stdout (it must print one JSON object)")
+    if json_depth(text) > MAX_JSON_DEPTH:
+        raise ExecutorError(
+            f"{where} printed JSON nested deeper than {MAX_JSON_DEPTH} levels (the most "
+            f"accepted): {shown}"
+        )
+    try:
+        reply = json.loads(text, parse_int=_bounded_number(int), parse_float=_bounded_number(float))
+    except _TooLong as exc:
+        raise ExecutorError(
+            f"{where} printed a number of {len(exc.literal)} characters (at most "
+            f"{MAX_NUMBER_CHARS} accepted): {_quote(exc.literal)}"
+        ) from None
+    except (ValueError, RecursionError):
+        raise ExecutorError(
+            f"{where} printed output that is not one JSON object (print logs to stderr): {shown}"
+        ) from None
+    if not isinstance(reply, dict):
+        raise ExecutorError(f"{where} printed JSON that is not an object: {shown}")
+    unknown = sorted(set(reply) - {"states", "times", "video", "info"})
+    if unknown:
+        raise ExecutorError(
+            f'{where} returned unknown keys {_clip(repr(unknown))}; expected {{"states": '
+            f'[[u, v], ...]}} or {{"video": "PATH"}} (and optionally "info"): {shown}'
+        )
+    if ("states" in reply) == ("video" in reply):
+        raise ExecutorError(f'{where} must return exactly one of "states" and "video", got {shown}')
+    if "times" in reply and "states" not in reply:
+        raise ExecutorError(f'{where}: "times" goes with "states", got {shown}')
+    if "video" in reply and not (isinstance(reply["video"], str) and reply["video"].strip()):
+        raise ExecutorError(f'{where}: "video" must be a file path, got {shown}')
+    if "info" in reply and not isinstance(reply["info"], dict):
+        raise ExecutorError(f'{where}: "info" must be a JSON object, got {shown}')
+    return reply
+
+
+def bounded_info(info: dict) -> dict:
+    """An answer's "info", or a note in its place when its JSON exceeds `MAX_INFO_BYTES`."""
+    size = len(json.dumps(info, allow_nan=True))
+    if size <= MAX_INFO_BYTES:
+        return info
+    return {"icpi_note": f"the executor's info ({size} bytes of JSON) exceeded {MAX_INFO_BYTES} "
+            "bytes and was not kept"}  # fmt: skip
+
+
+# ------------------------------------------------------------------------- the processes
+
+_HELD: list[int] = []
+
+
+@contextmanager
+def held_by_executors(fd: int) -> Iterator[None]:
+    """While inside, every command executor's guard also holds file descriptor `fd` open,
+    until the last process of its call has ended (a run folder's lock: a run resumed at once
+    after icpi was killed waits until the old call's processes are gone)."""
+    _HELD.append(fd)
+    try:
+        yield
+    finally:
+        _HELD.remove(fd)
+
+
+@dataclass
+class CallOutput:
+    """What a command call left: its output, exit status and how it ended."""
+
+    stdout: bytes
+    stderr: bytes
+    #: the command's exit status (128 + N for signal N), None when icpi stopped it
+    returncode: int | None
+    wall_s: float
+    #: how icpi stopped the call, when it did (a sentence), else None
+    stopped: str | None = None
+    #: why icpi stopped it: "timeout" or "stdout" (more than MAX_REPLY_BYTES)
+    reason: str | None = None
+
+
+def _stop(proc: subprocess.Popen, watch: int | None) -> str:
+    """Stop a running call: close the guard's watch pipe (SIGTERM to the group, SIGKILL after
+    `STOP_GRACE_S`), wait for it, bounded; another signal meanwhile sends SIGKILL at once.
+    Returns what happened, as a sentence."""
+    started = time.monotonic()
+    pgid = proc.pid
+    forced = False
+    if watch is not None:
+        os.close(watch)
+    else:  # pragma: no cover - every call has its watch pipe
+        _signal_group(pgid, signal.SIGTERM)
+    deadline = started + STOP_GRACE_S + 2.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            proc.wait(timeout=_POLL_S)
+        except subprocess.TimeoutExpired:
+            pass
+        except KeyboardInterrupt:  # a second Ctrl-C: no more grace
+            forced = True
+            _signal_group(pgid, signal.SIGKILL)
+    if proc.poll() is None or guard.group_alive(pgid):
+        forced = True
+        _signal_group(pgid, signal.SIGKILL)
+        try:
+            proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:  # pragma: no cover - SIGKILL is not refused
+            pass
+    seconds = time.monotonic() - started
+    if forced or proc.returncode == -signal.SIGKILL:
+        return (
+            f"its process group did not end within {STOP_GRACE_S:g} s of SIGTERM and was "
+            f"killed (SIGKILL); gone after {seconds:.2f} s"
+        )
+    return f"its process group was sent SIGTERM and was gone after {seconds:.2f} s"
+
+
+def _signal_group(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _read(proc: subprocess.Popen, deadline: float) -> tuple[bytes, bytes, str | None]:
+    """Read stdout and stderr until both close (or the guard ended and `_DRAIN_S` passed),
+    `deadline` passes ("timeout") or stdout exceeds MAX_REPLY_BYTES ("stdout")."""
+    out, err = bytearray(), bytearray()
+    streams = {proc.stdout.fileno(): out, proc.stderr.fileno(): err}
+    with selectors.DefaultSelector() as selector:
+        for fd in streams:
+            selector.register(fd, selectors.EVENT_READ)
+        ended_at = None
+        while streams:
+            now = time.monotonic()
+            if ended_at is None and proc.poll() is not None:
+                ended_at = now
+            if ended_at is not None and now - ended_at > _DRAIN_S:
+                break  # a pipe held open by something the guard could not reach
+            if now >= deadline:
+                return bytes(out), bytes(err[-MAX_STDERR_BYTES:]), "timeout"
+            for key, _ in selector.select(min(_POLL_S, deadline - now)):
+                chunk = os.read(key.fd, 65536)
+                if not chunk:
+                    selector.unregister(key.fd)
+                    del streams[key.fd]
+                    continue
+                buffer = streams[key.fd]
+                buffer += chunk
+                if buffer is out and len(out) > MAX_REPLY_BYTES:
+                    return bytes(out[:MAX_REPLY_BYTES]), bytes(err[-MAX_STDERR_BYTES:]), "stdout"
+                if buffer is err and len(err) > 2 * MAX_STDERR_BYTES:
+                    del err[:-MAX_STDERR_BYTES]
+    return bytes(out), bytes(err[-MAX_STDERR_BYTES:]), None
 
 
 class Executor(ABC):
@@ -181,7 +466,8 @@ class Executor(ABC):
 
     @abstractmethod
     def execute(self, request: ExecutionRequest) -> Execution:
-        """Execute `request.theta`; ExecutorError or OperatorStopped if that failed."""
+        """Execute `request.theta`; ExecutorError or OperatorStopped if that failed (their
+        `call_state` says whether it may have been executed), Interrupted on a signal."""
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.spec!r})"
@@ -219,39 +505,112 @@ class CommandExecutor(Executor):
         self.image_size = image_size
         self.tracker = tracker or BallTracker()
 
+    @property
+    def where(self) -> str:
+        return f"executor {self.spec!r}"
+
     def execute(self, request: ExecutionRequest) -> Execution:
-        where = f"executor {self.spec!r}"
-        started = time.perf_counter()
+        try:
+            with interruptible():  # a signal that came before: nothing starts
+                output = self.call(json.dumps(request.as_json()).encode() + b"\n", request)
+        except Interrupted as exc:
+            if exc.call_state is None:
+                exc.call_state = NOT_STARTED
+                exc.add_note(f"{self.where} was not started for theta {list(request.theta)}")
+            raise
+        return self.answer(output)
+
+    def call(self, payload: bytes, request: ExecutionRequest | None = None) -> CallOutput:
+        """Run the command once under its guard with `payload` on stdin; what it left.
+        A signal meanwhile stops the call and is raised again (`Interrupted.call_state`
+        "unknown", with a note saying what became of it)."""
+        read_end, watch = os.pipe()
+        started = time.monotonic()
         try:
             proc = subprocess.Popen(
-                self.argv,
+                [sys.executable, "-I", guard.__file__, str(read_end), repr(STOP_GRACE_S), "--",
+                 *self.argv],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
-                text=True,
-                start_new_session=True,  # its own process group: a timeout kills it all
-            )
+                start_new_session=True,  # its own process group, out of the terminal's reach
+                pass_fds=(read_end, *_HELD),
+            )  # fmt: skip
         except OSError as exc:
-            raise ExecutorError(f"{where} could not be started: {exc}") from exc
+            os.close(watch)
+            raise ExecutorError(f"{self.where} could not be started: {exc}", NOT_STARTED) from exc
+        finally:
+            os.close(read_end)
         try:
-            out, err = proc.communicate(json.dumps(request.as_json()) + "\n", self.timeout_s)
-        except subprocess.TimeoutExpired:
-            _kill_group(proc)
-            out, err = proc.communicate()
+            try:
+                proc.stdin.write(payload)
+                proc.stdin.close()
+            except BrokenPipeError:  # the command did not read its request
+                pass
+            out, err, reason = _read(proc, started + self.timeout_s)
+            if reason is not None:
+                how = _stop(proc, watch)
+                watch = None
+                return CallOutput(out, err, None, time.monotonic() - started, how, reason)
+            proc.wait(timeout=STOP_GRACE_S + 2.0)
+            if guard.group_alive(proc.pid):  # leftovers the guard could not see (no /proc)
+                _stop(proc, None)
+            return CallOutput(out, err, proc.returncode, time.monotonic() - started)
+        except BaseException as exc:
+            how = "it had ended, its answer was not read"
+            if proc.poll() is None or guard.group_alive(proc.pid):
+                how = _stop(proc, watch)
+                watch = None
+            if isinstance(exc, Interrupted):
+                exc.call_state = UNKNOWN
+                theta = "" if request is None else f" executing theta {list(request.theta)}"
+                exc.add_note(f"{self.where} was running{theta} and was stopped: {how}; "
+                             "whether the policy was executed is not known")  # fmt: skip
+            raise
+        finally:
+            if watch is not None:
+                os.close(watch)
+            for stream in (proc.stdout, proc.stderr):
+                stream.close()
+
+    def answer(self, output: CallOutput) -> Execution:
+        """The execution a call's output describes, or one ExecutorError line (its
+        `call_state` says whether theta may have been executed)."""
+        where = self.where
+        err, _ = decode_output(output.stderr)
+        if output.reason == "stdout":
             raise ExecutorError(
-                f"{where} did not answer within {self.timeout_s:g} s and was killed (raise the "
-                f"limit with --executor-timeout); its stderr: {_quote(err or '')}"
-            ) from None
-        wall = time.perf_counter() - started
-        if proc.returncode != 0:
-            raise ExecutorError(
-                f"{where} exited with status {proc.returncode}; its stderr: {_quote(err or '')}"
-                f"; its stdout: {_quote(out or '')}"
+                f"{where} printed more than {MAX_REPLY_BYTES} bytes on stdout (the most read) "
+                f"and was stopped: {output.stopped}; its stdout began "
+                f"{_quote(decode_output(output.stdout)[0])}"
             )
-        reply = _parse_reply(out, where)
-        info: dict[str, Any] = {"executor": self.spec, "executor_wall_s": round(wall, 3)}
+        note = None
+        if output.reason == "timeout":
+            try:
+                reply = parse_reply(output.stdout, where)
+            except ExecutorError:
+                raise ExecutorError(
+                    f"{where} did not answer within {self.timeout_s:g} s and was stopped "
+                    f"({output.stopped}; raise the limit with --executor-timeout); its stderr: "
+                    f"{_quote(err)}"
+                ) from None
+            note = (f"answered, then had not exited after {self.timeout_s:g} s: stopped "
+                    f"({output.stopped})")  # fmt: skip
+        elif output.returncode == guard.CANNOT_START and err.startswith(guard.PREFIX):
+            raise ExecutorError(f"{where} could not be started: {_quote(err)}", NOT_STARTED)
+        elif output.returncode != 0:
+            raise ExecutorError(
+                f"{where} exited with status {output.returncode}; its stderr: {_quote(err)}"
+                f"; its stdout: {_quote(decode_output(output.stdout)[0])}",
+                FAILED,
+            )
+        else:
+            reply = parse_reply(output.stdout, where)
+        info: dict[str, Any] = {"executor": self.spec, "executor_wall_s": round(output.wall_s, 3)}
+        if note is not None:
+            info["executor_note"] = note
         if "info" in reply:
-            info["executor_info"] = reply["info"]
+            info["executor_info"] = bounded_info(reply["info"])
         if "states" in reply:
             states = check_pixels(reply["states"], where, self.image_size)
             times = check_times(reply.get("times"), len(states), where)
@@ -259,10 +618,10 @@ class CommandExecutor(Executor):
         path = Path(reply["video"])
         try:
             video = track_video(path, self.tracker)
-        except TrackingError as exc:
-            raise ExecutorError(f"{where} returned video {str(path)!r}: {exc}") from exc
+        except (TrackingError, OSError, ValueError) as exc:
+            raise ExecutorError(f"{where} returned video {_quote(str(path))}: {exc}") from exc
         states = check_pixels(
-            video.states.tolist(), f"{where}, video {str(path)!r}", self.image_size
+            video.states.tolist(), f"{where}, video {_quote(str(path))}", self.image_size
         )
         info |= {
             "source": "video",
@@ -271,42 +630,6 @@ class CommandExecutor(Executor):
             "video_frames_without_ball": video.missing,
         }
         return Execution(states=states, times=video.times, info=info)
-
-
-def _kill_group(proc: subprocess.Popen) -> None:
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        proc.kill()
-
-
-def _parse_reply(out: str, where: str) -> dict[str, Any]:
-    try:
-        reply = json.loads(out)
-    except json.JSONDecodeError:
-        raise ExecutorError(
-            f"{where} printed output that is not one JSON object (print logs to stderr): "
-            f"{_quote(out)}"
-        ) from None
-    if not isinstance(reply, dict):
-        raise ExecutorError(f"{where} printed JSON that is not an object: {_quote(out)}")
-    unknown = sorted(set(reply) - {"states", "times", "video", "info"})
-    if unknown:
-        raise ExecutorError(
-            f'{where} returned unknown keys {unknown}; expected {{"states": [[u, v], ...]}} '
-            f'or {{"video": "PATH"}} (and optionally "info"): {_quote(out)}'
-        )
-    if ("states" in reply) == ("video" in reply):
-        raise ExecutorError(
-            f'{where} must return exactly one of "states" and "video", got {_quote(out)}'
-        )
-    if "times" in reply and "states" not in reply:
-        raise ExecutorError(f'{where}: "times" goes with "states", got {_quote(out)}')
-    if "video" in reply and not (isinstance(reply["video"], str) and reply["video"]):
-        raise ExecutorError(f'{where}: "video" must be a file path, got {_quote(out)}')
-    if "info" in reply and not isinstance(reply["info"], dict):
-        raise ExecutorError(f'{where}: "info" must be a JSON object, got {_quote(out)}')
-    return reply
 
 
 class ManualExecutor(Executor):
@@ -340,7 +663,16 @@ class ManualExecutor(Executor):
         stream = self.input if self.input is not None else sys.stdin
         while True:
             self._say("final ball pixel 'u v': ")
-            line = stream.readline()
+            try:
+                with interruptible():
+                    line = stream.readline()
+            except Interrupted as exc:
+                exc.call_state = UNKNOWN
+                exc.add_note(
+                    f"the operator was asked to execute theta {list(request.theta)} and gave "
+                    "no outcome; whether it was executed is not known"
+                )
+                raise
             if not line:
                 self._say("\n")
                 raise OperatorStopped(
