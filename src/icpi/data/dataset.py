@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from icpi.errors import InputError
+from icpi.errors import InputError, storage_error, write_atomically
 
 FORMAT_VERSION = 2
 #: per-example arrays, in checksum order after the states
@@ -212,7 +212,11 @@ class ImprovementDataset:
         """Validate, then write the dataset to `path` atomically (temporary file, rename)."""
         self.validate()
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        kept = f"{path} is unchanged (the dataset was not saved)"
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise storage_error(exc, path, kept) from None
         arrays = self.arrays()
         header: dict[str, Any] = {
             "format_version": FORMAT_VERSION,
@@ -222,10 +226,11 @@ class ImprovementDataset:
             "meta": self.meta,
         }
         header["sha256"] = content_sha256(header, arrays)
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, header=np.array(_canonical(header)), **arrays)
-        tmp.replace(path)
+        write_atomically(
+            path,
+            lambda fh: np.savez_compressed(fh, header=np.array(_canonical(header)), **arrays),
+            kept=kept,
+        )
         return path
 
 

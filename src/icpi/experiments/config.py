@@ -15,6 +15,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from icpi.errors import storage_error
 from icpi.experiments.plans import RunnerError, TaskPlan
 from icpi.experiments.store import (
     FORMAT,
@@ -122,7 +123,10 @@ def prepare_folder(out: str | Path, config: Mapping[str, Any]) -> Path:
                 f"{out} holds {RESULTS_FILE} but no config.json; refusing to append to results "
                 "of unknown settings; choose another --out"
             )
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise storage_error(exc, out, "nothing was written") from None
         write_config(out, config)
         return out
     differing = config_differences(old, config)

@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from icpi.errors import InputError
+from icpi.errors import InputError, storage_error, write_atomically
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.jsonl"
@@ -527,44 +527,67 @@ def read_results(results: str | Path) -> list[dict]:
 
 
 class ResultWriter:
-    """Appends records to a results file, each one checked, flushed and fsynced before
-    returning."""
+    """Appends records to a results file, each one checked, written whole, flushed and
+    fsynced before returning. A write that fails (a full disk) is cut back off the file and
+    raised as one `StorageError` line: the file then holds exactly the records before it."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._fh = None
+        self._fd: int | None = None
+        self.count = 0
+
+    def _kept(self) -> str:
+        return (
+            f"the {self.count} record(s) before it are kept; free space (or make the folder "
+            "writable) and resume"
+        )
 
     def open(self) -> list[dict]:
         """Open for appending; returns the records already there (cut-off line removed)."""
         existing: list[dict] = []
-        if self.path.exists():
-            result = _read(self.path)
-            existing = result.records
-            if result.dropped_last_line:
-                with open(self.path, "r+b") as fh:
-                    fh.truncate(result.good_bytes)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-        self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
+        try:
+            if self.path.exists():
+                result = _read(self.path)
+                existing = result.records
+                if result.dropped_last_line:
+                    with open(self.path, "r+b") as fh:
+                        fh.truncate(result.good_bytes)
+                        fh.flush()
+                        os.fsync(fh.fileno())
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise storage_error(exc, self.path, "nothing was written") from None
+        self.count = len(existing)
         return existing
 
     def write(self, record: Mapping[str, Any]) -> dict:
         """Append one record, checked against the schema first (a reader must accept it);
         returns it as a reader will see it."""
-        if self._fh is None:
+        if self._fd is None:
             raise RuntimeError("ResultWriter.write before open")
         line = dump_line(record)
         written = parse_line(line)
         check_fields(f"a record for {self.path}", written, RECORD_SCHEMA)
-        self._fh.write(line + "\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        data = (line + "\n").encode("utf-8")
+        size = os.fstat(self._fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self._fd, view) :]
+            os.fsync(self._fd)
+        except OSError as exc:
+            try:  # the file ends with the last whole record again
+                os.ftruncate(self._fd, size)
+            except OSError:  # pragma: no cover - a reader drops a cut-off last line anyway
+                pass
+            raise storage_error(exc, self.path, self._kept()) from None
+        self.count += 1
         return written
 
     def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
     def __enter__(self) -> ResultWriter:
         return self
@@ -574,17 +597,12 @@ class ResultWriter:
 
 
 def write_config(folder: str | Path, config: Mapping[str, Any]) -> Path:
-    """Write config.json atomically (temporary file, fsync, rename)."""
+    """Write config.json atomically (temporary file, fsync, rename; the temporary file is
+    removed when that fails)."""
     path = Path(folder) / CONFIG_FILE
     check_config(f"the config for {path}", to_jsonable(config))
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(to_jsonable(config), fh, indent=2, sort_keys=True, allow_nan=False)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
-    return path
+    text = json.dumps(to_jsonable(config), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return write_atomically(path, text, kept="nothing of the run was written")
 
 
 def read_config(folder: str | Path) -> dict | None:

@@ -23,6 +23,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from icpi.errors import storage_error, write_atomically
 from icpi.report.summary import Row, Summary
 
 
@@ -95,6 +96,14 @@ def convergence_plot(summary: Summary, path: str | Path, *, log: bool = False) -
             ax.text(0.5, 0.5, "no finished episode yet", ha="center", transform=ax.transAxes)
     scale = " (log scale)" if log else ""
     fig.suptitle(f"Best cost so far{scale}: mean over instances, band = +- 1 standard error")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+    return save_figure(fig, path)
+
+
+def save_figure(fig: Figure, path: Path, kept: str = "the run's records are unchanged") -> Path:
+    """Write `fig` as a PNG at `path`, whole or not at all (a full disk or a read-only folder
+    is one StorageError line naming the path and that `kept` was kept)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise storage_error(exc, path, kept) from None
+    return write_atomically(path, lambda fh: fig.savefig(fh, format="png", dpi=120), kept=kept)

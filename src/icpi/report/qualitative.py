@@ -37,6 +37,7 @@ from matplotlib.figure import Figure
 
 from icpi.errors import InputError
 from icpi.experiments.store import to_jsonable
+from icpi.report.plot import save_figure
 from icpi.report.summary import Run, load_run, model_label, run_models
 
 #: (frame times s, frames (H, W, 3) uint8) of `n` key frames of the rollout of `theta` on
@@ -325,9 +326,7 @@ def draw(
             frame_ax.set_xlabel(f"t = {t:.2f} s{marked}", fontsize="small")
             if col == 0:
                 frame_ax.set_title(title, fontsize="small", loc="left")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+    return save_figure(fig, path)
 
 
 def _zoom_radius(its: Sequence[Iteration]) -> float:

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from icpi.errors import storage_error, write_atomically
 from icpi.report.summary import (
     GROUP_TITLES,
     Row,
@@ -468,7 +469,11 @@ def write_report(
     summary = summarise_run(run)
     notes = run.notes
     target = Path(out) if out is not None else run.folder
-    target.mkdir(parents=True, exist_ok=True)
+    kept = "the run's records are unchanged; the report's other files may be from before"
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise storage_error(exc, target, kept) from None
     files = ReportFiles(
         markdown=target / TABLE_MD,
         csv=target / TABLE_CSV,
@@ -476,17 +481,20 @@ def write_report(
         plot=target / PLOT_PNG,
         plot_log=target / PLOT_LOG_PNG,
     )
-    files.markdown.write_text(markdown_table(summary), encoding="utf-8")
-    files.csv.write_text(csv_table(summary), encoding="utf-8")
-    files.latex.write_text(latex_table(summary), encoding="utf-8")
+    write_atomically(files.markdown, markdown_table(summary), kept=kept)
+    write_atomically(files.csv, csv_table(summary), kept=kept)
+    write_atomically(files.latex, latex_table(summary), kept=kept)
     second = table2(summary)
     if second is not None:
         files.markdown2, files.latex2 = target / TABLE2_MD, target / TABLE2_TEX
-        files.markdown2.write_text(markdown_table2(second), encoding="utf-8")
-        files.latex2.write_text(latex_table2(second), encoding="utf-8")
+        write_atomically(files.markdown2, markdown_table2(second), kept=kept)
+        write_atomically(files.latex2, latex_table2(second), kept=kept)
     else:  # a report of the same folder from before must not leave a stale Table 2 behind
         for stale in (target / TABLE2_MD, target / TABLE2_TEX):
-            stale.unlink(missing_ok=True)
+            try:
+                stale.unlink(missing_ok=True)
+            except OSError as exc:
+                raise storage_error(exc, stale, kept) from None
     convergence_plot(summary, files.plot)
     convergence_plot(summary, files.plot_log, log=True)
     incomplete = sum(e.status == "incomplete" for e in summary.episodes)

@@ -16,12 +16,15 @@ imageio-ffmpeg backend (H.264, yuv420p, so width and height must be even), .gif 
 
 from __future__ import annotations
 
+import os
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from icpi.errors import storage_error
 from icpi.tasks.base import Rollout, TaskInstance
 from icpi.tasks.render import Renderer, RenderError
 
@@ -64,6 +67,19 @@ def output_format(path: str | Path) -> str:
     return suffix
 
 
+def check_output_folder(out: Path) -> None:
+    """Refuse an output file whose folder is missing or is a file, naming which."""
+    folder = out.parent
+    if folder.is_dir():
+        return
+    for above in (folder, *folder.parents):
+        if above.exists() and not above.is_dir():
+            raise RenderError(f"cannot write {str(out)!r}: {str(above)!r} is a file, not a folder")
+        if above.is_dir():
+            break
+    raise RenderError(f"cannot write {str(out)!r}: folder {str(folder)!r} does not exist")
+
+
 def render_rollout(
     instance: TaskInstance,
     theta: Sequence[float] | np.ndarray,
@@ -90,10 +106,7 @@ def render_rollout(
         )
     if kind == ".png" and (isinstance(key_frames, bool) or int(key_frames) < 1):
         raise RenderError(f"key_frames must be a positive integer, got {key_frames!r}")
-    if not out.parent.is_dir():
-        raise RenderError(
-            f"cannot write {str(out)!r}: directory {str(out.parent)!r} does not exist"
-        )
+    check_output_folder(out)
     recording = instance.record(theta, rate=fps)
     camera = recording.camera if camera is None else camera
     picks = np.arange(len(recording.times))
@@ -105,7 +118,14 @@ def render_rollout(
             renderer.render_state(recording.states[index], camera, out=frames[done - 1])
             if progress is not None:
                 progress(done, len(picks))
-    _write(out, kind, frames, recording.rate)
+    tmp = out.with_name(f".{out.stem}.{uuid.uuid4().hex[:8]}{out.suffix}")  # same format
+    try:
+        _write(tmp, kind, frames, recording.rate)
+        os.replace(tmp, out)
+    except OSError as exc:
+        raise storage_error(exc, out, "nothing was written") from None
+    finally:
+        tmp.unlink(missing_ok=True)
     return Rendered(out, len(frames), (width, height), recording.times[picks], recording.rollout)
 
 
