@@ -151,7 +151,10 @@ def test_collect_journals_every_execution_and_resumes(tmp_path: Path) -> None:
     assert first.exit_code == 1
     assert "camera lost" in text(first) and "rerun the same command to resume" in text(first)
     journal = tmp_path / "real.npz.journal.jsonl"
-    assert len(journal.read_text().splitlines()) == 1 + 2  # header, guide, one alternative
+    kinds = [json.loads(line)["kind"] for line in journal.read_text().splitlines()]
+    # the header; the guide and one alternative, each intent then outcome; the failed call
+    assert kinds == ["header", "intent", "guide", "intent", "alternative", "intent", "call-ended"]
+    assert json.loads(journal.read_text().splitlines()[-1])["state"] == "failed"
     second = invoke(*args)
     assert second.exit_code == 0, second.output
     assert "2 examples (1 executed now, 2 from the journal)" in text(second)

@@ -135,6 +135,11 @@ CollectJournal = Annotated[Path | None, Opt(help="Journal of every execution (de
     "OUT.journal.jsonl); resumable.")]
 KeepInGoalRegion = Annotated[bool, Opt("--in-goal-region", help="Keep only guides that end in the "
     "task's goals.")]
+ReexecuteUnfinished = Annotated[bool, Opt("--reexecute-unfinished", help="Real tasks: execute "
+    "again a call whose outcome is unknown (icpi stopped while it ran). Default: ask on a "
+    "terminal, else refuse.")]
+SkipUnfinished = Annotated[bool, Opt("--skip-unfinished", help="Real tasks: do not execute such "
+    "a call again (a run records it as failed, ending its episode; a collection draws anew).")]
 # methods, cache
 MethodName = Annotated[str | None, Arg(help="A method: list its options in full.")]
 ModelReplies = Annotated[str | None, Opt(help="Delete only this model's replies (name as `info` "
@@ -185,17 +190,40 @@ def user_errors() -> Iterator[None]:
 
 @contextmanager
 def reported_stops(notice: StopNotice, started: float | None = None) -> Iterator[None]:
-    """A run that stops part-way (`icpi.experiments.stops`): its message and exit status."""
+    """A run that stops part-way (`icpi.experiments.stops`): its message and exit status.
+    SIGINT, SIGTERM and SIGHUP stop it alike (`icpi.tasks.handle_signals`)."""
+    from icpi.tasks import handle_signals
+
     try:
-        yield
+        with handle_signals():
+            yield
     except BaseException as exc:
         stop = notice.stopped(exc, None if started is None else time.perf_counter() - started)
         if stop is None:
             raise
-        if stop.is_error:
-            raise fail(stop.message) from None
-        say(stop.message, err=stop.to_stderr)
+        try:
+            if stop.is_error:
+                raise fail(stop.message) from None
+            say(stop.message, err=stop.to_stderr)
+        except OSError:  # the terminal is gone (SIGHUP): the exit status says it
+            pass
         raise typer.Exit(stop.exit_code) from None
+
+
+def unfinished_choice(reexecute: bool, skip: bool):  # noqa: ANN201 - an UnfinishedPolicy
+    """What to do with a real system's unfinished calls: the flags, else ask on a terminal,
+    else refuse (naming the flags)."""
+    from icpi.experiments import unfinished_policy
+
+    ask = _ask_unfinished if sys.stdin.isatty() and sys.stdout.isatty() else None
+    return unfinished_policy(reexecute, skip, ask)
+
+
+def _ask_unfinished(question: str) -> str:
+    import click
+
+    say(question, prefix="[bold yellow]unfinished call:[/bold yellow] ")
+    return typer.prompt("r / s / q", type=click.Choice(["r", "s", "q"]), show_choices=False)
 
 
 def _split(values: list[str] | None) -> list[str] | None:
@@ -297,6 +325,8 @@ def benchmark_command(
     request_retries: RequestRetries = None,
     executor_command: ExecutorCommand = None,
     executor_timeout: ExecutorTimeout = None,
+    reexecute_unfinished: ReexecuteUnfinished = False,
+    skip_unfinished: SkipUnfinished = False,
 ) -> None:
     """Run methods on held-out task instances for K iterations; resumable (see --out)."""
     from icpi import experiments as ex
@@ -323,9 +353,11 @@ def benchmark_command(
         say(settings.describe(plans[0].method_names, pool, folder))
         started = time.perf_counter()
         stops = ex.benchmark_stops(folder)
+        unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(stops, started), ex.BenchmarkProgress(console) as progress:
-            ex.run_benchmark(request, instances=list(settings.seeds), out=folder, pool=pool,
-                             iterations=settings.iterations, progress=progress)  # fmt: skip
+            ex.run_benchmark(request, instances=settings.seeds, out=folder, pool=pool,
+                             iterations=settings.iterations, progress=progress,
+                             unfinished=unfinished, notify=say)  # fmt: skip
         say(f"done in {time.perf_counter() - started:.0f} s")
         print_results(folder)
 
@@ -372,6 +404,16 @@ def print_results(folder: Path) -> None:
 
     say(f"results: {folder / 'results.jsonl'}")
     print_report(*write_report(folder))
+
+
+@app.command("repair")
+def repair_command(results: Annotated[Path, Arg(help="A run folder.")]) -> None:
+    """Make a run folder that two runs wrote at once resumable: keep the first record of each
+    iteration, move the others aside into a file it names (nothing is deleted)."""
+    from icpi.experiments import repair_run
+
+    with user_errors():
+        say(repair_run(results).summary)
 
 
 @figure_app.command("qualitative")
@@ -483,6 +525,8 @@ def improve_command(
     model: Model = None,
     dataset: Dataset = None,
     seed: Annotated[int, Opt(help="Instance seed (the goal's, if --goal is not given).")] = 0,
+    reexecute_unfinished: ReexecuteUnfinished = False,
+    skip_unfinished: SkipUnfinished = False,
 ) -> None:
     """One live episode on a real (or simulated) system, printed as it happens; resumable."""
     import numpy as np
@@ -501,9 +545,10 @@ def improve_command(
             f"improve: task {task}, goal {goal_now} {plan.task.cost_unit}, method {method}, "
             f"K={iterations}, folder {folder}"
         )
+        unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(ex.episode_stops(folder)), ex.LiveEpisode(plan.task) as live:
             ex.run_benchmark([plan], instances=[seed], iterations=iterations, out=folder,
-                             progress=live)  # fmt: skip
+                             progress=live, unfinished=unfinished, notify=say)  # fmt: skip
         print_results(folder)
 
 
@@ -518,10 +563,11 @@ def dataset_collect_command(
     seed: Annotated[int, Opt(help="Seed of the guides' and alternatives' draws.")] = 0,
     executor_timeout: ExecutorTimeout = None,
     in_goal_region: KeepInGoalRegion = False,
+    reexecute_unfinished: ReexecuteUnfinished = False,
+    skip_unfinished: SkipUnfinished = False,
 ) -> None:
     """Gather a hindsight dataset on the hardware, journaled as it happens; resumable."""
     from icpi import experiments as ex
-    from icpi.data import build_hindsight
 
     with user_errors():
         the_task, settings = ex.prepare_collection(
@@ -533,10 +579,13 @@ def dataset_collect_command(
             f"collect: task {task}, {guides} guides x {alternatives} alternatives = "
             f"{guides * (alternatives + 1)} executions; journal {journal}"
         )
+        unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(ex.collection_stops(journal)):
-            show = ex.collection_printer(the_task, say)
-            built = build_hindsight(the_task, settings, journal=journal, on_rollout=show)
-        stats, saved = built.meta["stats"], built.save(out)
+            built, saved = ex.collect_dataset(
+                the_task, settings, journal=journal, out=out, notify=say,
+                on_rollout=ex.collection_printer(the_task, say), on_unfinished=unfinished,
+            )  # fmt: skip
+        stats = built.meta["stats"]
         say(
             f"{len(built)} examples ({stats['executions']} executed now, "
             f"{stats['reused_from_journal']} from the journal) -> {saved}"

@@ -116,8 +116,9 @@ def test_journal_resumes_without_executing_anything_twice(tmp_path: Path) -> Non
 
     with pytest.raises(Crash):
         build_hindsight(task, SETTINGS, journal=journal, on_rollout=crash_after)
-    lines = journal.read_text().splitlines()
-    assert len(lines) == 1 + 7  # the header and every execution, written as it happened
+    kinds = [json.loads(line)["kind"] for line in journal.read_text().splitlines()]
+    # the header, and every execution's intent and outcome, written as it happened
+    assert kinds[0] == "header" and kinds[1::2] == ["intent"] * 7 and len(kinds) == 1 + 2 * 7
     # a crash while writing leaves a partial last line: it was never recorded
     with open(journal, "a") as fh:
         fh.write('{"kind": "alternative", "gui')

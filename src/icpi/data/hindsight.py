@@ -35,13 +35,25 @@ alternatives on ``task.instance(goal, seed=seed)``.
 
 With a `journal` (a JSON-lines file), every execution is appended and flushed to disk as it
 happens; building again with the same journal skips what it holds (nothing is executed
-twice) and refuses a journal written with other settings.
+twice) and refuses a journal written with other settings. On a real system a policy is
+executed at most once, so the journal also holds each execution's *intent*, written before
+it starts (``{"kind": "intent", "for": "guide" | "alternative", "guide", "alternative",
+"attempt", "theta", "pid", "host", "time"}``), and, for a call that ended without a rollout,
+how (``{"kind": "call-ended", ..., "state": "failed" | "not started" | "unknown",
+"failure"}``: `icpi.tasks.real.executor.CALL_STATES`). Signals wait while an intent or an
+outcome is written. On resume, an intent without an outcome, or one that ended "unknown",
+is *unfinished*: the robot may have executed it, so it is executed again only if
+`on_unfinished` (given the call's description) answers ``"reexecute"``; ``"skip"`` records
+it as a failed attempt (``{"kind": "guide-failed", ..., "skipped": true}``) and draws the
+next one; without `on_unfinished` the build refuses (`UnfinishedCallError`). A call that
+"failed" (the executor said it did not execute it) or was "not started" is executed again.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import socket
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -52,7 +64,8 @@ import numpy as np
 
 from icpi.data.build import MAX_REDRAWS, NEAR_SCALE_MAX, NEAR_SCALE_MIN, TRAINING_SEED_START
 from icpi.data.dataset import DatasetError, ExampleRows, ImprovementDataset
-from icpi.errors import InputError
+from icpi.errors import InputError, storage_error, write_atomically
+from icpi.tasks import Interrupted, deferred_interrupts
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
 BUILDER = "icpi.data.hindsight.build_hindsight"
@@ -65,6 +78,16 @@ RunAlternative = Callable[[np.ndarray, np.ndarray, int], Rollout]
 
 class JournalError(DatasetError):
     """A journal that is unreadable or was written with other settings."""
+
+
+class UnfinishedCallError(JournalError):
+    """The journal holds an execution whose outcome is unknown, and nobody said what to do."""
+
+
+#: the answers of `on_unfinished`
+REEXECUTE, SKIP = "reexecute", "skip"
+#: the flags that choose for every unfinished call (named in messages)
+UNFINISHED_FLAGS = "--reexecute-unfinished or --skip-unfinished"
 
 
 @dataclass(frozen=True)
@@ -249,19 +272,63 @@ class Journal:
         self.entries = parsed[1:]
 
     def _truncate(self, lines: list[str]) -> None:
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text("".join(line + "\n" for line in lines))
-        tmp.replace(self.path)
+        write_atomically(
+            self.path, "".join(line + "\n" for line in lines), kept=f"{self.path} is unchanged"
+        )
 
     def _append(self, entry: Mapping[str, Any]) -> None:
-        with open(self.path, "a") as fh:
-            fh.write(json.dumps(_jsonable(entry), sort_keys=True) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        try:
+            with open(self.path, "a") as fh:
+                fh.write(json.dumps(_jsonable(entry), sort_keys=True) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            raise storage_error(
+                exc,
+                self.path,
+                "every execution written before this one is kept; free space "
+                "and rerun the same command to resume",
+            ) from None
 
     def write(self, entry: dict[str, Any]) -> None:
         self._append(entry)
         self.entries.append(json.loads(json.dumps(_jsonable(entry))))
+
+    def intent(self, kind: str, guide: int, k: int | None, attempt: int, theta: np.ndarray) -> None:
+        """Journal that a draw is about to be executed."""
+        self.write(
+            {
+                "kind": "intent",
+                "for": kind,
+                "guide": guide,
+                "alternative": k,
+                "attempt": attempt,
+                "theta": np.asarray(theta, dtype=float).tolist(),
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            }  # fmt: skip
+        )
+
+    def unfinished(self) -> list[dict[str, Any]]:
+        """The intents whose execution has no outcome, or ended "unknown" (in order)."""
+        status: dict[tuple, tuple[str, dict[str, Any]]] = {}
+        for entry in self.entries:
+            kind = entry["kind"]
+            if kind == "intent":
+                draw = (entry["for"], entry["guide"], entry.get("alternative"), entry["attempt"])
+                status[draw] = ("pending", entry)
+                continue
+            if kind == "call-ended":
+                draw = (entry["for"], entry["guide"], entry.get("alternative"), entry["attempt"])
+                state = str(entry.get("state"))
+            else:
+                base = kind.split("-")[0]
+                draw = (base, entry["guide"], entry.get("alternative"), entry.get("attempt"))
+                state = "executed"
+            if draw in status:
+                status[draw] = (state, status[draw][1])
+        return [intent for state, intent in status.values() if state in ("pending", "unknown")]
 
     def find(self, kind: str, guide: int, k: int | None) -> Iterator[dict[str, Any]]:
         """Entries of one draw (all its attempts, failed ones included), in order."""
@@ -289,6 +356,78 @@ def _rollout_of(entry: Mapping[str, Any]) -> Rollout:
     )
 
 
+def _journalled(
+    book: Journal | None,
+    run: Callable[[np.ndarray], Rollout],
+    kind: str,
+    guide: int,
+    k: int | None,
+    attempt: int,
+    theta: np.ndarray,
+) -> tuple[Rollout | None, SimulationError | None]:
+    """One execution after its intent: the rollout, or the SimulationError of a rollout that
+    failed (journalled as a failed attempt). A call that ended otherwise (an executor error,
+    a signal) is journalled with its `call_state` and raised again. The caller journals the
+    rollout, still inside its deferred section."""
+    if book is not None:
+        book.intent(kind, guide, k, attempt, theta)
+    try:
+        return run(theta), None
+    except SimulationError as exc:
+        if book is not None:
+            book.write(
+                {
+                    "kind": f"{kind}-failed",
+                    "guide": guide,
+                    "alternative": k,
+                    "attempt": attempt,
+                    "theta": np.asarray(theta, dtype=float).tolist(),
+                    "failure": f"{type(exc).__name__}: {exc}",
+                }  # fmt: skip
+            )
+        return None, exc
+    except BaseException as exc:
+        if book is not None:
+            book.write(
+                {
+                    "kind": "call-ended",
+                    "for": kind,
+                    "guide": guide,
+                    "alternative": k,
+                    "attempt": attempt,
+                    "theta": np.asarray(theta, dtype=float).tolist(),
+                    "state": getattr(exc, "call_state", None) or "unknown",
+                    "failure": f"{type(exc).__name__}: {exc}",
+                }  # fmt: skip
+            )
+        raise
+
+
+def _decide(
+    book: Journal, intent: Mapping[str, Any], on_unfinished: Callable[[str], str] | None
+) -> str:
+    """What to do with an unfinished execution: `on_unfinished`'s answer, or a refusal."""
+    which = f"{intent['for']} {intent['guide']}"
+    if intent.get("alternative") is not None:
+        which += f", alternative {intent['alternative']}"
+    who = f" by icpi pid {intent.get('pid')} on {intent.get('host')}" if intent.get("pid") else ""
+    description = (
+        f"journal {book.path}: {which} (attempt {intent['attempt']}), theta {intent['theta']}, "
+        f"was handed to the executor at {intent.get('time')}{who} and no usable outcome was "
+        "recorded; the robot may have executed it"
+    )
+    if on_unfinished is None:
+        raise UnfinishedCallError(
+            f"{description}. Not executing it again without asking: rerun on a terminal to "
+            f"be asked, or with --reexecute-unfinished (execute it again) or "
+            "--skip-unfinished (count it as a failed draw and draw the next)"
+        )
+    decision = on_unfinished(description)
+    if decision not in (REEXECUTE, SKIP):
+        raise ValueError(f"on_unfinished answers {REEXECUTE!r} or {SKIP!r}, got {decision!r}")
+    return decision
+
+
 # ---------------------------------------------------------------------------------- builder
 
 
@@ -301,12 +440,15 @@ def build_hindsight(
     journal: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
     on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
+    on_unfinished: Callable[[str], str] | None = None,
 ) -> ImprovementDataset:
     """Build a hindsight-relabelled dataset of ``guides x alternatives`` examples.
 
     `progress(done, total)` is called after each guide (with its alternatives); `on_rollout(
     kind, guide, alternative, rollout)` after each execution ("guide" or "alternative"), e.g.
-    to print it live. See the module docstring for the procedure and the journal.
+    to print it live; `on_unfinished(description)` decides, before anything runs, what to do
+    with each execution the journal shows unfinished (`REEXECUTE` or `SKIP`). See the module
+    docstring for the procedure and the journal.
     """
     if not task.goal_conditioned:
         raise InputError(
@@ -324,6 +466,10 @@ def build_hindsight(
         if journal is not None
         else None
     )
+    decisions = {
+        (e["for"], e["guide"], e.get("alternative"), e["attempt"]): _decide(book, e, on_unfinished)
+        for e in (book.unfinished() if book is not None else [])
+    }
     started = time.perf_counter()
     rows = ExampleRows()
     failures = {"guide": 0, "alternative": 0}
@@ -361,36 +507,53 @@ def build_hindsight(
                     f"{settings.goal_region}; widen the region or raise the draw limit"
                 )
             theta = draw(attempt)
-            try:
-                rollout = run(theta)
-            except SimulationError as exc:
+            if decisions.get((kind, guide, k, attempt)) == SKIP:
                 failures[kind] += 1
-                if book is not None:
-                    book.write(
-                        {
-                            "kind": f"{kind}-failed",
-                            "guide": guide,
-                            "alternative": k,
-                            "attempt": attempt,
-                            "theta": theta.tolist(),
-                            "failure": f"{type(exc).__name__}: {exc}",
-                        }
+                book.write(
+                    {
+                        "kind": f"{kind}-failed",
+                        "guide": guide,
+                        "alternative": k,
+                        "attempt": attempt,
+                        "theta": theta.tolist(),
+                        "skipped": True,
+                        "failure": "UnfinishedCall: its outcome is unknown; not executed again "
+                        "(--skip-unfinished)",
+                    }  # fmt: skip
+                )
+                attempt += 1
+                continue
+            try:
+                with deferred_interrupts():  # an outcome that came back is journalled first
+                    rollout, failure = _journalled(book, run, kind, guide, k, attempt, theta)
+                    away = (
+                        rollout is not None
+                        and kind == "guide"
+                        and not settings.in_region(np.asarray(rollout.states[-1]))
                     )
+                    if book is not None and rollout is not None:
+                        entry_kind = f"{kind}-outside" if away else kind
+                        book.write(rollout_entry(entry_kind, guide, k, attempt, rollout))
+            except Interrupted as exc:
+                if exc.call_state is None and book is not None:  # after the answer came back
+                    exc.call_state = "executed"
+                    which = f"{kind} {guide}" + ("" if k is None else f", alternative {k}")
+                    exc.add_note(f"the executor had answered {which}: its outcome is in "
+                                 f"{book.path} and the resume uses it")  # fmt: skip
+                raise
+            if rollout is None:
+                failures[kind] += 1
                 attempt += 1
                 if attempt > limit:
-                    raise
+                    raise failure
                 continue
             executed[kind] += 1
-            if kind == "guide" and not settings.in_region(np.asarray(rollout.states[-1])):
+            if away:
                 outside[kind] += 1
-                if book is not None:
-                    book.write(rollout_entry(f"{kind}-outside", guide, k, attempt, rollout))
                 if on_rollout is not None:
                     on_rollout(f"{kind}-outside", guide, k, rollout)
                 attempt += 1
                 continue
-            if book is not None:
-                book.write(rollout_entry(kind, guide, k, attempt, rollout))
             if on_rollout is not None:
                 on_rollout(kind, guide, k, rollout)
             return rollout

@@ -24,13 +24,16 @@ from icpi.experiments.config import make_config
 from icpi.experiments.datasets import (
     BuiltDataset,
     build_task_dataset,
+    collect_dataset,
     collection_printer,
     goal_region,
     prepare_collection,
 )
 from icpi.experiments.dry_run import DryRun, estimate_run
 from icpi.experiments.episodes import ResumeError, RunningEpisode
+from icpi.experiments.executions import UnfinishedCallError, unfinished_policy
 from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
+from icpi.experiments.locks import LockedError
 from icpi.experiments.plans import (
     PlanRequest,
     RunnerError,
@@ -51,6 +54,7 @@ from icpi.experiments.pools import (
     pool_for,
 )
 from icpi.experiments.progress import BenchmarkProgress, progress_bar
+from icpi.experiments.repair import Repaired, repair_run
 from icpi.experiments.run import run_benchmark
 from icpi.experiments.settings import (
     BenchmarkSettings,
@@ -77,10 +81,12 @@ __all__ = [
     "EpisodeJob",
     "FixedGoalTask",
     "LiveEpisode",
+    "LockedError",
     "PlanRequest",
     "Pool",
     "ProcessPool",
     "RayPool",
+    "Repaired",
     "ResumeError",
     "RunnerError",
     "RunningEpisode",
@@ -90,6 +96,7 @@ __all__ = [
     "StoreError",
     "TaskPlan",
     "ThreadPool",
+    "UnfinishedCallError",
     "WorkerLostWarning",
     "attach_executors",
     "benchmark_stops",
@@ -97,6 +104,7 @@ __all__ = [
     "build_task_dataset",
     "check_count",
     "check_request",
+    "collect_dataset",
     "collection_printer",
     "collection_stops",
     "episode_stops",
@@ -114,7 +122,9 @@ __all__ = [
     "progress_bar",
     "read_config",
     "read_results",
+    "repair_run",
     "resolve_benchmark",
     "run_benchmark",
+    "unfinished_policy",
     "uses_llm",
 ]

@@ -5,15 +5,16 @@ searched on each training instance) or hindsight relabelling (:mod:`icpi.data.hi
 paper Sec. 4.4) -- from the task's declaration (`Task.dataset_builder`) unless told, checks
 that the options given fit it, builds, saves and returns the saved file with a one-line
 summary. `goal_region` is the box a task's guides may be kept to (``--in-goal-region``);
-`prepare_collection` and `collection_printer` are for gathering a dataset on a real system
-(``icpi dataset collect``).
+`prepare_collection`, `collection_printer` and `collect_dataset` are for gathering a dataset
+on a real system (``icpi dataset collect``: one process per journal, its lock held by the
+executor's guard too, :mod:`icpi.experiments.locks`).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from contextlib import AbstractContextManager
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,8 +22,10 @@ from icpi.data import build as brute_force
 from icpi.data import hindsight
 from icpi.data.dataset import ImprovementDataset, shipped_path
 from icpi.errors import InputError
+from icpi.experiments.locks import journal_lock
 from icpi.experiments.settings import attach_executors, check_count
 from icpi.tasks.base import Rollout, Task
+from icpi.tasks.real.executor import held_by_executors
 
 #: the builders ``--builder`` accepts
 BUILDERS = ("brute-force", "hindsight")
@@ -167,3 +170,27 @@ def collection_printer(
         say(text)
 
     return show
+
+
+def collect_dataset(
+    task: Task,
+    settings: hindsight.HindsightSettings,
+    *,
+    journal: Path,
+    out: Path,
+    on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
+    on_unfinished: Callable[[str], str] | None = None,
+    notify: Callable[[str], None] | None = None,
+) -> tuple[ImprovementDataset, Path]:
+    """Gather a hindsight dataset on a real system into `journal` and save it at `out`,
+    holding the journal's lock throughout (a second collection into it stops with one line
+    naming this one); `on_unfinished` decides what to do with executions the journal shows
+    unfinished (`icpi.data.hindsight.build_hindsight`). Returns the dataset and its path."""
+    with journal_lock(journal).acquire(notify) as lock:
+        held = held_by_executors(lock.fd) if lock.fd is not None else nullcontext()
+        with held:
+            built = hindsight.build_hindsight(
+                task, settings, journal=journal, on_rollout=on_rollout, on_unfinished=on_unfinished
+            )
+            saved = built.save(out)
+    return built, Path(saved)

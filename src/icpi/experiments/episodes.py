@@ -14,6 +14,14 @@ iteration. Any other exception (a bug, an LLM endpoint that is down, Ctrl-C) pro
 Replay. A partial episode is rebuilt by re-executing its recorded policies, checking that
 every cost and error matches the record exactly (else :class:`ResumeError`). No recorded
 proposal is asked for again, so no LLM call is repeated.
+
+A real system (``Task.deterministic`` False) is never re-executed: its records are taken as
+they are, and every rollout goes through the run's execution journal
+(:mod:`icpi.experiments.executions`): its intent is journalled before the executor starts,
+its outcome after, and signals wait while either is written (`deferred_interrupts`), so that
+an answer that came back is never lost. The iteration after the last record continues as the
+journal says (the record of an answer that came back, the same policy again, or an
+unfinished call decided before the run started).
 """
 
 from __future__ import annotations
@@ -26,9 +34,12 @@ from typing import Any
 import numpy as np
 
 from icpi.errors import IcpiError
+from icpi.experiments.executions import SKIPPED, ExecutionJournal, Planned, Resumption
 from icpi.experiments.store import to_jsonable, utc_now
 from icpi.methods.base import Method
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
+from icpi.tasks.real.executor import EXECUTED, NOT_STARTED, UNKNOWN
+from icpi.tasks.real.interrupts import Interrupted, deferred_interrupts
 
 
 class ResumeError(IcpiError, RuntimeError):
@@ -92,6 +103,7 @@ class RunningEpisode:
         model: str | None,
         *,
         simulation_lock: Any = None,
+        journal: ExecutionJournal | None = None,
     ) -> None:
         self.task = task
         self.method_name = method_name
@@ -107,6 +119,15 @@ class RunningEpisode:
         self.failed = False
         #: held around every rollout (threads sharing a task's simulation)
         self._simulation = simulation_lock if simulation_lock is not None else nullcontext()
+        #: the run's execution journal: a real system's rollouts go through it
+        self.journal = journal if not task.deterministic else None
+        #: what the journal says about the next iteration (after `replay`)
+        self._resumption: Resumption | None = None
+
+    @property
+    def key(self) -> tuple[str, str, str | None, int]:
+        """(task, method, model, instance): the episode's key in the run's files."""
+        return (self.task.name, self.method_name, self.model, self.seed)
 
     @property
     def finished(self) -> bool:
@@ -146,6 +167,8 @@ class RunningEpisode:
             self.history.append(rollout)
             self._update_best(iteration, rollout.cost)
             self.next_iteration = iteration + 1
+        if self.journal is not None and not self.finished:
+            self._resumption = self.journal.resumption(self.key, self.next_iteration)
 
     def _reexecute(self, where: str, record: Mapping[str, Any]) -> Rollout:
         iteration = int(record["iteration"])
@@ -190,26 +213,88 @@ class RunningEpisode:
     def step(self) -> dict[str, Any]:
         """Run the next iteration and return its record (not yet written)."""
         iteration = self.next_iteration
-        info: dict | None = None
-        propose_s = 0.0
-        if iteration == 0:
-            handed: object = self.task.theta_0
-            request: object = self.task.theta_0
-        else:
-            start = time.perf_counter()
-            proposal = self.method.propose(self.task, list(self.history), self.seed)
-            propose_s = time.perf_counter() - start
-            handed, request = proposal.theta, proposal.request
-            info = dict(proposal.info) if proposal.info else None
+        resumed, self._resumption = self._resumption, None
+        if resumed is not None and resumed.kind != "rerun":
+            return self._recovered(iteration, resumed)
+        planned = resumed.planned if resumed is not None else self._plan(iteration)
         start = time.perf_counter()
         failure: str | None = None
+        rollout: Rollout | None = None
+        if self.journal is None:
+            try:
+                with self._simulation:
+                    rollout = self.instance.rollout(planned.handed)
+            except (SimulationError, TaskError) as exc:
+                failure = f"{type(exc).__name__}: {exc}"
+        else:
+            rollout, failure = self._journalled_rollout(iteration, planned, start)
+        return self._record(iteration, planned, rollout, failure, time.perf_counter() - start)
+
+    def _plan(self, iteration: int) -> Planned:
+        """The iteration's policy: theta_0 at iteration 0, else the method's proposal."""
+        if iteration == 0:
+            return Planned(self.task.theta_0, self.task.theta_0, None, 0.0)
+        start = time.perf_counter()
+        proposal = self.method.propose(self.task, list(self.history), self.seed)
+        propose_s = time.perf_counter() - start
+        info = dict(proposal.info) if proposal.info else None
+        return Planned(proposal.theta, proposal.request, info, propose_s)
+
+    def _journalled_rollout(
+        self, iteration: int, planned: Planned, start: float
+    ) -> tuple[Rollout | None, str | None]:
+        """A real system's rollout between its intent and its outcome in the journal."""
+        journal, key = self.journal, self.key
+        rollout, failure = None, None
         try:
-            with self._simulation:
-                rollout = self.instance.rollout(handed)
-        except (SimulationError, TaskError) as exc:
-            rollout = None
-            failure = f"{type(exc).__name__}: {exc}"
-        rollout_s = time.perf_counter() - start
+            with deferred_interrupts():
+                call = journal.intent(key, iteration, planned)
+                try:
+                    rollout = self.instance.rollout(planned.handed)
+                    state = EXECUTED
+                except SimulationError as exc:  # executed, and failed as a policy
+                    failure, state = f"{type(exc).__name__}: {exc}", EXECUTED
+                except TaskError as exc:  # refused before anything was executed
+                    failure, state = f"{type(exc).__name__}: {exc}", NOT_STARTED
+                except BaseException as exc:
+                    state = getattr(exc, "call_state", None) or UNKNOWN
+                    journal.outcome(key, iteration, call, state,
+                                    failure=f"{type(exc).__name__}: {exc}",
+                                    rollout_s=time.perf_counter() - start)  # fmt: skip
+                    raise
+                journal.outcome(key, iteration, call, state, rollout=rollout, failure=failure,
+                                rollout_s=time.perf_counter() - start)  # fmt: skip
+        except Interrupted as exc:
+            if exc.call_state is None:  # it came while the answer was being journalled
+                exc.call_state = EXECUTED
+                exc.add_note(
+                    f"the executor had answered iteration {iteration}: its outcome is in "
+                    f"{journal.path} and becomes the iteration's record on resume"
+                )
+            raise
+        return rollout, failure
+
+    def _recovered(self, iteration: int, resumed: Resumption) -> dict[str, Any]:
+        """The record of an iteration the journal completed: an answer that came back before
+        icpi stopped, or an unfinished call skipped (a failed iteration)."""
+        if resumed.kind == "skip" and self.journal is not None:
+            last = self.journal.last_call(self.key, iteration)
+            if last is None or last[1] is None or last[1].get("state") != SKIPPED:
+                self.journal.outcome(self.key, iteration, resumed.call, SKIPPED,
+                                     failure=resumed.failure)  # fmt: skip
+        return self._record(
+            iteration, resumed.planned, resumed.rollout, resumed.failure, resumed.rollout_s
+        )
+
+    def _record(
+        self,
+        iteration: int,
+        planned: Planned,
+        rollout: Rollout | None,
+        failure: str | None,
+        rollout_s: float,
+    ) -> dict[str, Any]:
+        """Update the episode with an iteration's rollout (or failure) and return its record."""
         if rollout is not None:
             self.history.append(rollout)
             self._update_best(iteration, rollout.cost)
@@ -218,7 +303,9 @@ class RunningEpisode:
             )  # fmt: skip
             cost, error = float(rollout.cost), rollout.error
         else:
-            handed_list, executed, handed_clipped = _checked(self.task.space.check, handed)
+            if failure is None:  # pragma: no cover - a rollout or a failure, always
+                failure = "RuntimeError: no rollout and no failure recorded"
+            handed_list, executed, handed_clipped = _checked(self.task.space.check, planned.handed)
             cost, error = None, None
             self.failed = True
         self.next_iteration = iteration + 1
@@ -230,8 +317,8 @@ class RunningEpisode:
             "instance": self.seed,
             "iteration": iteration,
             "theta": executed,
-            "requested_theta": _as_list(request),
-            "clipped": _differs(executed, request),
+            "requested_theta": _as_list(planned.request),
+            "clipped": _differs(executed, planned.request),
             "rollout_requested_theta": handed_list,
             "rollout_clipped": bool(handed_clipped),
             "cost": cost,
@@ -240,13 +327,13 @@ class RunningEpisode:
             "best_cost": self.best_cost,
             "best_iteration": self.best_iteration,
             "tau": self.instance.tau,
-            "failed": failure is not None,
-            "failure": failure,
-            "proposal": info,
+            "failed": failure is not None and rollout is None,
+            "failure": failure if rollout is None else None,
+            "proposal": planned.proposal,
             "rollout_info": dict(rollout.info) if rollout is not None else None,
             "states": rollout.states if keep_states else None,
             "times": rollout.times if keep_states else None,
-            "propose_s": propose_s,
+            "propose_s": planned.propose_s,
             "rollout_s": rollout_s,
             "time": utc_now(),
         }

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from icpi.experiments.episodes import RunningEpisode
+from icpi.experiments.executions import ExecutionJournal
 from icpi.experiments.plans import RunnerError, TaskPlan
 
 #: how often one episode may lose its worker before the run stops
@@ -93,12 +94,13 @@ def episode_records(
     *,
     simulation_lock: Any = None,
     stop: threading.Event | None = None,
+    journal: ExecutionJournal | None = None,
 ) -> Iterator[dict[str, Any]]:
     """The records of `job`'s remaining iterations, each as soon as it is done.
 
     The episode is first rebuilt from `job.records` (see :meth:`RunningEpisode.replay`).
     `simulation_lock` (a lock) is held around every rollout; `stop` ends the episode
-    between iterations.
+    between iterations; `journal` is the run's execution journal (a real system's).
     """
     plan = next((p for p in plans if p.task.name == job.task), None)
     method = plan.methods.get((job.method, job.model)) if plan is not None else None
@@ -108,7 +110,7 @@ def episode_records(
     with lock:
         episode = RunningEpisode(
             plan.task, job.method, method, job.seed, job.iterations, job.model,
-            simulation_lock=simulation_lock,
+            simulation_lock=simulation_lock, journal=journal,
         )  # fmt: skip
     episode.replay(job.records)
     while not episode.finished and not (stop is not None and stop.is_set()):
@@ -218,13 +220,16 @@ class Pool(ABC):
 
 
 class SerialPool(Pool):
-    """Episodes one after the other in this process; exceptions propagate as they are."""
+    """Episodes one after the other in this process; exceptions propagate as they are. The
+    only pool of a real system: `journal` is its run's execution journal, set by
+    `run_benchmark`."""
 
     slots = 1
 
     def __init__(self) -> None:
         self._plans: Sequence[TaskPlan] = ()
         self._jobs: list[tuple[int, EpisodeJob]] = []
+        self.journal: ExecutionJournal | None = None
 
     def start(self, plans: Sequence[TaskPlan], source: PlanSource) -> None:
         self._plans = plans
@@ -235,7 +240,7 @@ class SerialPool(Pool):
     def events(self, timeout: float) -> Iterator[Event]:
         while self._jobs:
             job_id, job = self._jobs.pop(0)
-            for record in episode_records(self._plans, job):
+            for record in episode_records(self._plans, job, journal=self.journal):
                 yield Record(job_id, record)
             yield Done(job_id)
 

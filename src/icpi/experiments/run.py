@@ -13,18 +13,32 @@ far is lost.
 Resume. Running again into the same folder continues where it stopped: the config must be
 identical (the differing keys are named otherwise); complete episodes are skipped; a partial
 episode is replayed from its records and continues with the next iteration.
+
+One writer. The run holds the folder's lock (:mod:`icpi.experiments.locks`) from before it
+reads the folder until it returns; a second run into the same folder stops with one line
+naming the holder. A real system's run also keeps an execution journal
+(:mod:`icpi.experiments.executions`); a call it finds unfinished is decided by `unfinished`
+before anything runs.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from icpi.experiments.config import make_config, prepare_folder
 from icpi.experiments.episodes import episode_finished
+from icpi.experiments.executions import (
+    EXECUTIONS_FILE,
+    ExecutionJournal,
+    UnfinishedPolicy,
+    refuse_unfinished,
+)
+from icpi.experiments.locks import run_lock
 from icpi.experiments.plans import RunnerError, TaskPlan, check_request
 from icpi.experiments.pools import (
     MAX_LOSSES,
@@ -40,6 +54,7 @@ from icpi.experiments.pools import (
 )
 from icpi.experiments.progress import BenchmarkProgress
 from icpi.experiments.store import RESULTS_FILE, ResultWriter, StoreError, group_episodes
+from icpi.tasks.real.executor import held_by_executors
 
 #: seconds a pool waits for news before the loop checks on its workers again
 POLL_S = 0.5
@@ -53,6 +68,8 @@ def run_benchmark(
     out: str | Path,
     progress: BenchmarkProgress | None = None,
     pool: Pool | None = None,
+    unfinished: UnfinishedPolicy | None = None,
+    notify: Callable[[str], None] | None = None,
 ) -> Path:
     """Run (or resume) every plan's methods on `instances` for `iterations` and record all.
 
@@ -62,13 +79,13 @@ def run_benchmark(
     :class:`~icpi.experiments.pools.SerialPool`); `progress` is an optional
     :class:`BenchmarkProgress` (rich display). Episodes start in the order task, instance,
     (method, model), so an interrupted run has every method on the same first instances.
-    Returns the results.jsonl path.
+    `unfinished` decides what to do with each call of a real system that the execution
+    journal shows unfinished (default: refuse, naming the flags that decide); `notify` is told
+    when the run waits for the folder's lock. Returns the results.jsonl path.
     """
     source = plan_source(plans)
     built = list(plans() if callable(plans) else plans)
-    instances = list(instances)
     check_request(built, instances, iterations)
-    instances = [int(s) for s in instances]
     pool = pool if pool is not None else SerialPool()
     real = [p.task.name for p in built if not p.task.deterministic]
     if real and not isinstance(pool, SerialPool):
@@ -76,9 +93,30 @@ def run_benchmark(
             f"task {real[0]!r} runs on a real system (one at a time): run it without "
             f"--workers, --ray or --concurrency (asked for {pool.describe()})"
         )
-    folder = prepare_folder(out, make_config(built, instances, iterations))
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise RunnerError(f"--out {folder} exists and is not a folder")
+    config = make_config(built, instances, iterations)
+    with run_lock(folder).acquire(notify) as lock:
+        held = held_by_executors(lock.fd) if real and lock.fd is not None else nullcontext()
+        with held:
+            folder = prepare_folder(out, config)
+            _run_locked(built, source, instances, iterations, folder, progress, pool, unfinished)
+    return folder / RESULTS_FILE
+
+
+def _run_locked(
+    built: list[TaskPlan],
+    source: Callable[[], Sequence[TaskPlan]],
+    instances: Sequence[int],
+    iterations: int,
+    folder: Path,
+    progress: BenchmarkProgress | None,
+    pool: Pool,
+    unfinished: UnfinishedPolicy | None,
+) -> None:
     with ResultWriter(folder / RESULTS_FILE) as writer:
-        existing = group_episodes(writer.open())
+        existing = group_episodes(writer.open(), iterations=iterations, folder=folder)
         jobs = _jobs(built, instances, iterations, existing)
         unknown = sorted(set(existing) - {job.key for job in jobs}, key=str)
         if unknown:
@@ -86,11 +124,23 @@ def run_benchmark(
                 f"{folder / RESULTS_FILE} holds episodes that the config does not plan: "
                 f"{unknown[:5]}"
             )
+        pending = [_Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
+        if isinstance(pool, SerialPool) and any(not p.task.deterministic for p in built):
+            pool.journal = _journal(folder, pending, unfinished or refuse_unfinished)
         if progress is not None:
             progress.start(built, instances, iterations, existing)
-        pending = [_Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
         _drive(pool, built, source, pending, writer, progress)
-    return folder / RESULTS_FILE
+
+
+def _journal(
+    folder: Path, pending: list[_Pending], unfinished: UnfinishedPolicy
+) -> ExecutionJournal:
+    """The folder's execution journal, every unfinished call of `pending` decided."""
+    journal = ExecutionJournal(folder / EXECUTIONS_FILE)
+    nexts = [(p.job.key, len(p.job.records)) for p in pending]
+    for call in journal.unfinished(nexts):
+        journal.decide(call, unfinished(call.describe()))
+    return journal
 
 
 def _jobs(
@@ -147,7 +197,7 @@ def _drive(
                 pool.submit(job_id, running[job_id].resumable())
             for event in pool.events(POLL_S):
                 if isinstance(event, Record):
-                    running[event.job_id].received.append(writer.write(event.record))
+                    running[event.job_id].received.append(_write(writer, event.record, pool))
                     if progress is not None:
                         progress.update(event.record)
                 elif isinstance(event, Done):
@@ -168,3 +218,17 @@ def _drive(
         pool.stop()
         raise
     pool.close()
+
+
+def _write(writer: ResultWriter, record: dict[str, Any], pool: Pool) -> dict[str, Any]:
+    """Write one record; an interruption meanwhile says where a real system's outcome is."""
+    try:
+        return writer.write(record)
+    except KeyboardInterrupt as exc:
+        journal = getattr(pool, "journal", None)
+        if journal is not None:
+            exc.add_note(
+                f"the outcome of iteration {record['iteration']} is in {journal.path}: the "
+                "resume writes its record, executing nothing"
+            )
+        raise

@@ -5,7 +5,9 @@ keeps everything recorded so far:
 
 * the operator stops it (``OperatorStopped``: end of input at a manual executor's prompt):
   exit status 0, "stopped: ...";
-* Ctrl-C (``KeyboardInterrupt``): exit status 130, "interrupted ...", on stderr;
+* Ctrl-C (``KeyboardInterrupt``), SIGTERM or SIGHUP (`Interrupted`): exit status 130, 143 or
+  129, "interrupted (SIGTERM) ...", on stderr, with what became of an executor call in flight
+  (it was stopped: a rerun asks before executing it again; or its answer was recorded);
 * an error the user can fix -- an endpoint that is down, a method or task that refuses, a
   broken executor (`RUN_ERRORS`, or the errors a `StopNotice` names): exit status 1, the error
   and "... stopped".
@@ -24,13 +26,15 @@ from pathlib import Path
 def run_errors() -> tuple[type[BaseException], ...]:
     """The errors that stop a run which a rerun resumes once they are fixed: a language model
     that fails (`LLMError`), a method or task that refuses (`MethodError`, `TaskError`), an
-    executor that fails (`ExecutorError`)."""
+    executor that fails (`ExecutorError`), a file that cannot be written (`StorageError`: a
+    full disk, a read-only folder)."""
+    from icpi.errors import StorageError
     from icpi.llm.base import LLMError
     from icpi.methods.base import MethodError
     from icpi.tasks.base import TaskError
     from icpi.tasks.real.executor import ExecutorError
 
-    return (LLMError, MethodError, TaskError, ExecutorError)
+    return (LLMError, MethodError, TaskError, ExecutorError, StorageError)
 
 
 @dataclass(frozen=True)
@@ -63,14 +67,25 @@ class StopNotice:
     def stopped(self, exc: BaseException, elapsed_s: float | None = None) -> Stopped | None:
         """The report of a run stopped by `exc` after `elapsed_s` seconds (said after an
         interruption when given); None when `exc` is not a way a run stops."""
-        from icpi.tasks.real.executor import OperatorStopped
+        from icpi.tasks.real.executor import UNKNOWN, OperatorStopped
+        from icpi.tasks.real.interrupts import Interrupted
 
         if isinstance(exc, OperatorStopped):
             resume = self.resume_after_stop or self.resume
             return Stopped(f"stopped: {exc}; {self.kept}; {resume}", 0, False, False)
         if isinstance(exc, KeyboardInterrupt):
             after = "" if elapsed_s is None else f" after {elapsed_s:.0f} s"
-            return Stopped(f"interrupted{after}; {self.kept}; {self.resume}", 130, True, False)
+            code, name = 130, ""
+            if isinstance(exc, Interrupted):
+                code, name = exc.exit_code, f" ({exc.name})"
+            said = "".join(f"; {note}" for note in getattr(exc, "__notes__", ()))
+            if getattr(exc, "call_state", None) == UNKNOWN:
+                said += (
+                    "; a rerun asks before executing that policy again (or give "
+                    "--reexecute-unfinished / --skip-unfinished)"
+                )
+            message = f"interrupted{name}{after}{said}; {self.kept}; {self.resume}"
+            return Stopped(message, code, True, False)
         errors = self.errors if self.errors is not None else run_errors()
         if isinstance(exc, errors):
             message = f"{exc}; {self.what} stopped; {self.kept}; once fixed, {self.resume}"
@@ -101,11 +116,12 @@ def episode_stops(folder: Path) -> StopNotice:
 def collection_stops(journal: Path) -> StopNotice:
     """The stop messages of ``icpi dataset collect`` journaling into `journal`; only a broken
     executor stops it as an error."""
+    from icpi.errors import StorageError
     from icpi.tasks.real.executor import ExecutorError
 
     return StopNotice(
         kept=f"every execution so far is in {journal}",
         resume="rerun the same command to resume",
         what="collection",
-        errors=(ExecutorError,),
+        errors=(ExecutorError, StorageError),
     )

@@ -633,20 +633,37 @@ def episode_key(record: Mapping[str, Any]) -> EpisodeKey:
     )
 
 
-def group_episodes(records: Iterable[Mapping[str, Any]]) -> dict[EpisodeKey, list[dict]]:
-    """Records grouped by episode, in iteration order, refusing duplicates and gaps."""
+def group_episodes(
+    records: Iterable[Mapping[str, Any]],
+    *,
+    iterations: int | None = None,
+    folder: str | Path | None = None,
+) -> dict[EpisodeKey, list[dict]]:
+    """Records grouped by episode, in iteration order, refusing duplicates and gaps.
+
+    `iterations` (K) and `folder` (the run folder) make the refusal exact: it names the
+    iterations an episode may hold (0..K) and the command that repairs the folder."""
     episodes: dict[EpisodeKey, list[dict]] = {}
     for record in records:
         episodes.setdefault(episode_key(record), []).append(dict(record))
     for (task, method, model, instance), recs in episodes.items():
         recs.sort(key=lambda r: int(r["iteration"]))
-        iterations = [int(r["iteration"]) for r in recs]
-        if iterations != list(range(len(recs))):
+        found = [int(r["iteration"]) for r in recs]
+        if found != list(range(len(recs))):
             shown = f" model={model!r}" if model is not None else ""
+            listed = ", ".join(map(str, found[:20])) + (", ..." if len(found) > 20 else "")
+            duplicated = len(set(found)) != len(found)
+            problem = "duplicated" if duplicated else "missing"
+            if iterations is not None:
+                expected = f"0..{iterations} at most (K = {iterations})"
+            else:
+                expected = "0, 1, 2, ..."
+            run = str(folder) if folder is not None else "RUN"
             raise StoreError(
                 f"episode task={task!r} method={method!r}{shown} instance={instance} has "
-                f"iterations {iterations}; expected 0..{len(recs) - 1} once each (duplicated "
-                "or missing records)"
+                f"iterations [{listed}]: {problem} records; expected {expected}, each once and "
+                f"in order (two runs wrote the folder at once?). `icpi repair {run}` keeps the "
+                "first record of each iteration and moves the others aside"
             )
     return episodes
 

@@ -292,7 +292,8 @@ def episodes_of(records: Sequence[Mapping[str, Any]], iterations: int) -> list[E
     """Classify every episode of the records as complete, failed or incomplete."""
     episodes = []
     for model, part in _by_model(records).items():
-        for (task, method, _, instance), recs in group_episodes(part).items():
+        grouped = group_episodes(part, iterations=iterations)
+        for (task, method, _, instance), recs in grouped.items():
             last = recs[-1]
             if last.get("failed"):
                 status = "failed"

@@ -31,10 +31,16 @@ from icpi.tasks.base import (  # noqa: E402
     TaskError,
     TaskInstance,
 )
+from icpi.tasks.real.interrupts import (  # noqa: E402
+    Interrupted,
+    deferred_interrupts,
+    handle_signals,
+)
 from icpi.tasks.registry import TaskSpec, env_id, make, names, register, spec  # noqa: E402
 from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
+    "Interrupted",
     "PolicySpace",
     "Recording",
     "Rollout",
@@ -43,7 +49,9 @@ __all__ = [
     "TaskError",
     "TaskInstance",
     "TaskSpec",
+    "deferred_interrupts",
     "env_id",
+    "handle_signals",
     "make",
     "names",
     "output_format",

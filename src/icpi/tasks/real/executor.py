@@ -563,8 +563,8 @@ class CommandExecutor(Executor):
                 watch = None
             if isinstance(exc, Interrupted):
                 exc.call_state = UNKNOWN
-                theta = "" if request is None else f" executing theta {list(request.theta)}"
-                exc.add_note(f"{self.where} was running{theta} and was stopped: {how}; "
+                doing = "running" if request is None else f"executing theta {list(request.theta)}"
+                exc.add_note(f"{self.where} was {doing} and was stopped: {how}; "
                              "whether the policy was executed is not known")  # fmt: skip
             raise
         finally:
