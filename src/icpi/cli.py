@@ -344,6 +344,7 @@ def benchmark_command(
         plans = request()
         # a real system's executor lives in this process: its episodes run here, one at a time
         ex.attach_executors([plan.task for plan in plans], executor_command, executor_timeout, pool)
+        ex.check_request(plans, settings.seeds, settings.iterations)  # the dry run's refusals too
         if dry_run:
             print_estimate(plans, settings, out)
             return
@@ -367,7 +368,7 @@ def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path
     from icpi.experiments import estimate_run
 
     with console.status("timing a rollout of each task ..."):
-        dry = estimate_run(plans, instances=list(settings.seeds), iterations=settings.iterations,
+        dry = estimate_run(plans, instances=settings.seeds, iterations=settings.iterations,
                            models=list(settings.models), out=out)  # fmt: skip
     console.print(dry.table)
     for line in dry.sources:

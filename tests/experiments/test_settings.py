@@ -31,7 +31,7 @@ def fakes(monkeypatch):
 
 def test_defaults_fill_what_is_not_given(fakes):
     got = resolve_benchmark(tasks=["fake"], first_instance=4)
-    assert (got.tasks, got.methods, got.seeds, got.iterations) == (("fake",), None, (4, 5, 6), 10)
+    assert (got.tasks, got.methods, got.seeds, got.iterations) == (("fake",), None, range(4, 7), 10)
     assert got.models == ("embedded",) and got.datasets == () and got.resumed is None
     assert got.model_options == {"constrain": "auto", "cache": True}
 
@@ -129,3 +129,10 @@ def test_theta_text_is_numbers_or_refused_naming_the_part():
     assert np.isnan(parse_theta("nan")[0])  # the task refuses it, naming its parameters
     with pytest.raises(InputError, match="'x' in '0,x,1' is not a number"):
         parse_theta("0,x,1")
+
+
+def test_seeds_are_a_range_and_a_count_above_the_maximum_is_refused_before_anything(fakes):
+    got = resolve_benchmark(tasks=["fake"], instances=100_000)
+    assert got.seeds == range(0, 100_000)  # never a list built from the user's number
+    with pytest.raises(InputError, match="--instances 1000000000 is more than the 100,000"):
+        resolve_benchmark(tasks=["fake"], instances=10**9)

@@ -24,6 +24,9 @@ from icpi.tasks.base import Task
 
 #: (method registry name, model spec or None): one method of a plan
 MethodKey = tuple[str, "str | None"]
+#: the most held-out instances one run may hold (``--instances``; the paper uses 100): each
+#: is an episode per method, listed in config.json
+MAX_INSTANCES = 100_000
 
 
 class RunnerError(InputError):
@@ -84,7 +87,8 @@ class TaskPlan:
 
 
 def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iterations: int) -> None:
-    """Refuse bad N, K and evaluation seeds that the dataset was built from."""
+    """Refuse bad N, K and evaluation seeds that the dataset was built from (`instances` may
+    be a range: nothing is listed, ``--dry-run`` and a run check alike)."""
     if not plans:
         raise RunnerError("no task to run; give at least one task")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)):
@@ -93,17 +97,28 @@ def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iteration
         raise RunnerError(f"iterations must be >= 1, got {iterations}")
     if len(instances) == 0:
         raise RunnerError("instances must hold at least one seed")
-    for seed in instances:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise RunnerError(f"instance seeds must be non-negative integers, got {seed!r}")
-    if len(set(instances)) != len(instances):
-        raise RunnerError(f"instance seeds must be distinct, got {list(instances)}")
+    if len(instances) > MAX_INSTANCES:
+        raise RunnerError(
+            f"--instances {len(instances)} is more than the {MAX_INSTANCES:,} held-out "
+            "instances one run may hold"
+        )
+    if isinstance(instances, range):  # distinct integers; only the first may be negative
+        if instances.step != 1 or instances.start < 0:
+            raise RunnerError(f"instance seeds must be non-negative integers, got {instances}")
+        members: range | set[int] = instances
+    else:
+        for seed in instances:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise RunnerError(f"instance seeds must be non-negative integers, got {seed!r}")
+        members = {int(s) for s in instances}
+        if len(members) != len(instances):
+            raise RunnerError(f"instance seeds must be distinct, got {list(instances)[:20]}")
     for plan in plans:
         if not plan.methods:
             raise RunnerError(f"no method to run on task {plan.task.name!r}")
         if plan.dataset is None:
             continue
-        overlap = sorted(set(int(s) for s in instances) & plan.dataset.training_seeds)
+        overlap = sorted(s for s in plan.dataset.training_seeds if s in members)
         if overlap:
             shown = ", ".join(map(str, overlap[:10])) + (" ..." if len(overlap) > 10 else "")
             free = max(plan.dataset.training_seeds) + 1

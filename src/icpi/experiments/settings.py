@@ -20,7 +20,7 @@ from typing import Any
 
 from icpi.errors import InputError
 from icpi.experiments import presets
-from icpi.experiments.plans import PlanRequest
+from icpi.experiments.plans import MAX_INSTANCES, PlanRequest
 from icpi.experiments.pools import Pool, SerialPool
 from icpi.experiments.store import read_config
 from icpi.tasks.base import Task
@@ -59,7 +59,9 @@ class BenchmarkSettings:
     tasks: tuple[str, ...]
     #: None: every registered method
     methods: tuple[str, ...] | None
-    seeds: tuple[int, ...]
+    #: the held-out instances' seeds: a range (``--first-instance``, ``--instances``) or the
+    #: resumed run's
+    seeds: Sequence[int]
     iterations: int
     models: tuple[str, ...]
     #: method name -> {option: value}, parsed (or the resumed run's)
@@ -121,6 +123,11 @@ def resolve_benchmark(
     check_count("--instances", instances, 1)
     check_count("--iterations", iterations, 1)
     check_count("--first-instance", first_instance, 0)
+    if instances is not None and instances > MAX_INSTANCES:
+        raise InputError(
+            f"--instances {instances} is more than the {MAX_INSTANCES:,} held-out instances "
+            "one run may hold"
+        )
 
     method_names = list(methods) if methods else None
     task_names = list(tasks) if tasks else None
@@ -157,8 +164,8 @@ def resolve_benchmark(
         method_names = method_names or chosen.resolve_methods()
         models = models or list(chosen.models)
     instances = instances or DEFAULT_INSTANCES
-    if seeds is None:
-        seeds = list(range(first_instance, first_instance + instances))
+    if seeds is None:  # a range: never a list built from the user's numbers
+        seeds = range(first_instance, first_instance + instances)
     if parsed is None:
         run_methods = method_names if method_names is not None else icpi.methods.names()
         parsed = icpi.methods.parse_options(list(options), run_methods)
@@ -166,7 +173,7 @@ def resolve_benchmark(
     return BenchmarkSettings(
         tasks=tuple(task_names),
         methods=tuple(method_names) if method_names is not None else None,
-        seeds=tuple(seeds),
+        seeds=seeds if isinstance(seeds, range) else tuple(seeds),
         iterations=iterations or DEFAULT_ITERATIONS,
         models=tuple(models or [DEFAULT_MODEL]),
         options=parsed,
