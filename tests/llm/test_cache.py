@@ -217,3 +217,19 @@ def test_several_processes_writing_at_once_agree_on_every_reply(tmp_path):
         assert len(answers) == 1  # the first reply stored wins, and everybody returns it
         (answer,) = answers
         assert answer.endswith(f":{i}") and answer.split(":")[0] in {"p0", "p1", "p2", "p3"}
+
+
+def test_a_runaway_reply_is_cut_to_the_maximum_before_it_is_stored(tmp_path):
+    from icpi.llm.base import MAX_REPLY_CHARS
+
+    class Runaway(LanguageModel):
+        name = "runaway"
+
+        def generate(self, request):
+            return Completion(text="0.1 0.2 0.3" + " " * (3 * 1024 * 1024))
+
+    model = CachedModel(Runaway(), ResponseCache(tmp_path))
+    fresh = model.generate(REQUEST)
+    assert len(fresh.text) == MAX_REPLY_CHARS and fresh.truncated_from == 3 * 1024 * 1024 + 11
+    assert len(model.generate(REQUEST).text) == MAX_REPLY_CHARS
+    assert cache_info(tmp_path).size_bytes < 1024 * 1024

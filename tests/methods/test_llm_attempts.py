@@ -230,3 +230,15 @@ def test_completion_cached_flag_is_read_from_the_completion():
     task, _, history = start()
     info = method("icpi", Half()).propose(task, history, 0).info
     assert [a["cached"] for a in info["attempts"]] == [True, False]
+
+
+@pytest.mark.parametrize("name", LLM_METHODS)
+def test_a_runaway_reply_is_cut_before_it_is_parsed_and_the_cut_is_recorded(name):
+    from icpi.llm.base import MAX_REPLY_CHARS
+
+    task, _, history = start()
+    huge = "0.1 0.2 0.3" + " " * (5 * MAX_REPLY_CHARS)
+    info = method(name, ScriptedModel([huge])).propose(task, history, seed=0).info
+    (attempt,) = info["attempts"]
+    assert attempt["reply_truncated_from"] == len(huge) and attempt["value"] == [0.1, 0.2, 0.3]
+    assert len(json.dumps(info)) < 20_000

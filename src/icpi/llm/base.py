@@ -16,7 +16,7 @@ Two ways in, one behaviour:
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from icpi.errors import IcpiError
 
@@ -49,6 +49,25 @@ class Completion:
     #: the backend's own timings of this call when it reports them (llama.cpp: ``prompt_n``,
     #: ``prompt_ms``, ``predicted_n``, ``predicted_ms``, ``cache_n``); None for a cached reply
     timings: Mapping[str, float] | None = None
+    #: the reply's length in characters before it was cut to `MAX_REPLY_CHARS`, None when
+    #: it was not cut (`bounded`)
+    truncated_from: int | None = None
+
+
+#: the longest reply kept, characters: a reply is d numbers on one line (48 tokens by default,
+#: well under 1,000 characters); anything longer is cut here before it is cached, parsed or
+#: recorded, so a runaway endpoint cannot fill a cache or a results file
+MAX_REPLY_CHARS = 16_384
+
+
+def bounded(completion: Completion) -> Completion:
+    """`completion` with its text cut to `MAX_REPLY_CHARS` (saying so in `truncated_from`);
+    anything that is not a Completion with text is returned as it is (a method records it
+    as malformed)."""
+    text = getattr(completion, "text", None)
+    if not isinstance(text, str) or len(text) <= MAX_REPLY_CHARS:
+        return completion
+    return replace(completion, text=text[:MAX_REPLY_CHARS], truncated_from=len(text))
 
 
 class LanguageModel:

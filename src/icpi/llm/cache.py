@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
+from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError, bounded
 
 #: environment variable naming the cache directory
 CACHE_DIR_ENV = "ICPI_CACHE_DIR"
@@ -235,11 +235,11 @@ class CachedModel(LanguageModel):
         stored = self.cache.get(key)
         if stored is not None:
             return Completion(text=stored, cached=True)
-        fresh = self.model.generate(request)
+        fresh = bounded(self.model.generate(request))  # a runaway reply is cut before storing
         text = self.cache.put(key, self.model.name, fresh.text)
         if text != fresh.text:  # another process stored its reply first: use that one
             return Completion(text=text, cached=True)
-        return Completion(text=fresh.text, cached=False, timings=fresh.timings)
+        return fresh
 
     def __repr__(self) -> str:
         return f"CachedModel({self.model!r}, {self.cache!r})"

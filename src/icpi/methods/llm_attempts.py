@@ -26,7 +26,9 @@ the reply is parsed as strictly as any other.
 Each attempt's record: ``reply`` (text, bounded to `REPLY_RECORD_LIMIT` characters; None
 when the backend gave no text), ``parse_error`` (None when it parsed), ``temperature``,
 ``seed``, ``round``, ``constrained`` (a grammar was sent), ``cached`` (served from a
-response cache, `Completion.cached`) and ``value`` (the parsed numbers, or None).
+response cache, `Completion.cached`) and ``value`` (the parsed numbers, or None); a reply
+longer than `icpi.llm.base.MAX_REPLY_CHARS` is cut to it before it is parsed, and its
+record says how long it was (``reply_truncated_from``, characters).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from icpi.llm.base import CompletionRequest, LanguageModel
+from icpi.llm.base import CompletionRequest, LanguageModel, bounded
 from icpi.methods.base import MethodError, episode_rng
 from icpi.methods.prompt import ReplyError
 from icpi.methods.registry import MethodOption
@@ -197,7 +199,7 @@ def _attempt(
     round_: int,
     constrained: bool,
 ) -> tuple[dict, np.ndarray | None]:
-    completion = model.generate(request)
+    completion = bounded(model.generate(request))  # at most MAX_REPLY_CHARS characters
     # a backend that returns something else than a Completion (or a Completion whose text is
     # not a str) gave a malformed reply: parse refuses it below, and it is recorded as such
     text = getattr(completion, "text", completion)
@@ -211,6 +213,9 @@ def _attempt(
         "cached": bool(getattr(completion, "cached", False)),
         "value": None,
     }
+    truncated = getattr(completion, "truncated_from", None)
+    if truncated is not None:
+        record["reply_truncated_from"] = int(truncated)
     try:
         value = np.asarray(parse(text), dtype=float)
     except ReplyError as exc:
