@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import sqlite3
+import subprocess
 import sys
 from pathlib import Path
 
@@ -14,7 +16,13 @@ from fake_server import FakeServer  # noqa: E402
 
 from icpi.cli import app  # noqa: E402
 from icpi.llm.base import Completion, CompletionRequest, LanguageModel  # noqa: E402
-from icpi.llm.cache import CACHE_FILE, CachedModel, ResponseCache  # noqa: E402
+from icpi.llm.cache import (  # noqa: E402
+    CACHE_FILE,
+    CachedModel,
+    CacheError,
+    ResponseCache,
+    cache_info,
+)
 
 runner = CliRunner()
 
@@ -139,3 +147,114 @@ def test_constrain_on_refuses_a_server_without_grammars_before_running(server, t
     result = benchmark(server, tmp_path / "a", "--constrain", "on", "--request-retries", "0")
     assert result.exit_code == 1 and "constrain is on" in result.output
     assert not (tmp_path / "a" / "results.jsonl").exists()
+
+
+# ------------------------------------------------------------------------- integrity
+
+HOLD_WRITE_LOCK = """
+import sqlite3, sys, time
+db = sqlite3.connect(sys.argv[1], isolation_level=None)
+db.execute("BEGIN IMMEDIATE")
+db.execute("INSERT INTO replies (key, model, reply, created) VALUES ('k', 'm', 'r', 't')")
+print("locked", flush=True)
+time.sleep(float(sys.argv[2]))
+db.execute("COMMIT")
+"""
+
+
+def filled_cache(directory):
+    with ResponseCache(directory) as cache:
+        for prompt in "123":
+            CachedModel(Echo("model-a"), cache).generate(CompletionRequest(prompt))
+
+
+def one_line(result) -> str:
+    """The one error line of a failed command (no traceback)."""
+    assert result.exit_code == 1 and "Traceback" not in result.output, result.output
+    (line,) = [line for line in result.output.splitlines() if line.startswith("error:")]
+    return line
+
+
+def test_a_reply_changed_on_disk_is_dropped_and_asked_again(server, tmp_path):
+    cache = tmp_path / "cache"
+    assert benchmark(server, tmp_path / "a", "--cache", cache).exit_code == 0
+    asked = completions(server)
+    with sqlite3.connect(cache / CACHE_FILE) as db:
+        (key,) = db.execute("SELECT key FROM replies LIMIT 1").fetchone()
+        db.execute("UPDATE replies SET reply = '-0.999 -0.999 -0.999' WHERE key = ?", (key,))
+    second = benchmark(server, tmp_path / "b", "--cache", cache)
+    assert second.exit_code == 0, second.output
+    said = " ".join(second.output.split())
+    assert "does not match its checksum (changed on disk?); it was dropped" in said
+    assert completions(server) == asked + 1  # the damaged reply alone was asked again
+    a, b = records(tmp_path / "a"), records(tmp_path / "b")
+    for rows in (a, b):
+        for r in rows:
+            for att in (r["proposal"] or {}).get("attempts", []):
+                att.pop("cached")
+    assert a == b  # the run is the one a sound cache gives
+    assert "-0.999" not in (tmp_path / "b" / "results.jsonl").read_text()
+
+
+def test_clear_never_deletes_a_cache_another_process_is_writing(tmp_path):
+    filled_cache(tmp_path)
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_WRITE_LOCK, str(tmp_path / CACHE_FILE),
+                               "12"], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    assert holder.stdout.readline().strip() == "locked"
+    line = one_line(invoke("cache", "clear", "--cache", tmp_path))
+    assert "another process holds its write lock: wait for it" in line
+    assert "corrupt" not in line and (tmp_path / CACHE_FILE).exists()
+    assert holder.wait(timeout=60) == 0
+    with sqlite3.connect(tmp_path / CACHE_FILE) as db:  # its commit went into the live file
+        assert db.execute("SELECT COUNT(*) FROM replies").fetchone() == (4,)
+
+
+def test_clear_on_an_immutable_file_is_one_line_and_deletes_nothing(tmp_path):
+    filled_cache(tmp_path)
+    path = tmp_path / CACHE_FILE
+    if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here")
+    try:
+        line = one_line(invoke("cache", "clear", "--cache", tmp_path))
+        assert "cannot be written (no permission, or a read-only or immutable file)" in line
+        assert "corrupt" not in line
+    finally:
+        subprocess.run(["chattr", "-i", str(path)], check=True)
+    assert cache_info(tmp_path).entries == 3
+
+
+def test_a_corrupt_cache_in_use_by_another_process_is_not_deleted(tmp_path):
+    path = tmp_path / CACHE_FILE
+    path.write_bytes(b"not a database" * 300)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], "
+         "os.O_RDWR); fcntl.lockf(fd, fcntl.LOCK_SH); print('held', flush=True); "
+         "time.sleep(30)", str(path)],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        line = one_line(invoke("cache", "clear", "--cache", tmp_path))
+        assert "is damaged, but another process is using" in line and path.exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    assert invoke("cache", "clear", "--cache", tmp_path).exit_code == 0
+    assert not path.exists()
+
+
+def test_config_records_the_cache_and_a_cache_error_resume_names_it(server, tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+
+    def full(self, *args, **kwargs):
+        raise CacheError(f"the response cache {self.path} failed while writing it (database "
+                         "or disk is full): no space left on its device", "full")  # fmt: skip
+
+    monkeypatch.setattr(ResponseCache, "put", full)
+    line = one_line(benchmark(server, tmp_path / "a", "--cache", cache))
+    assert f"once fixed, resume with: icpi benchmark --out {tmp_path / 'a'} --cache {cache}" in line
+    config = json.loads((tmp_path / "a" / "config.json").read_text())
+    assert config["cache"] == str(cache)
+    monkeypatch.undo()
+    assert benchmark(server, tmp_path / "b", "--no-cache").exit_code == 0
+    assert json.loads((tmp_path / "b" / "config.json").read_text())["cache"] is None

@@ -234,3 +234,27 @@ def test_a_shipped_dataset_saved_where_it_cannot_be(tmp_path, monkeypatch):
     with pytest.raises(StorageError, match="no space left on the device.*is unchanged"):
         data.save(tmp_path / "copy.npz")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_under_the_response_cache(disk):
+    from icpi.llm.base import Completion, CompletionRequest, LanguageModel
+    from icpi.llm.cache import CachedModel, CacheError, ResponseCache
+
+    class Long(LanguageModel):
+        name = "long"
+
+        def generate(self, request):
+            return Completion("0.1 0.2 0.3" + " " * 3000)
+
+    cache = ResponseCache(disk / "cache")
+    fill(disk, leave=0)
+    model = CachedModel(Long(), cache)
+    with pytest.raises(CacheError) as caught:
+        for prompt in range(1000):
+            model.generate(CompletionRequest(str(prompt)))
+    message = str(caught.value)
+    print(message)
+    assert caught.value.kind == "full" and "\n" not in message
+    assert "no space left on its device: free space" in message and "cache clear" not in message
+    with pytest.raises(CacheError, match="no space left on its device"):
+        ResponseCache(disk / "other")

@@ -353,7 +353,8 @@ def benchmark_command(
         folder = out if out is not None else ex.new_run_folder()
         say(settings.describe(plans[0].method_names, pool, folder))
         started = time.perf_counter()
-        stops = ex.benchmark_stops(folder)
+        again = ["--cache", str(cache)] if cache is not None else ["--no-cache"] if no_cache else []
+        stops = ex.benchmark_stops(folder, again)
         unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(stops, started), ex.BenchmarkProgress(console) as progress:
             ex.run_benchmark(request, instances=settings.seeds, out=folder, pool=pool,

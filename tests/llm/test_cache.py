@@ -18,10 +18,12 @@ from icpi.llm.cache import (
     CACHE_FILE,
     CachedModel,
     CacheError,
+    CacheWarning,
     ResponseCache,
     cache_info,
     clear_cache,
     default_cache_dir,
+    reply_checksum,
     request_key,
 )
 from icpi.llm.openai_compat import OpenAICompatible
@@ -233,3 +235,47 @@ def test_a_runaway_reply_is_cut_to_the_maximum_before_it_is_stored(tmp_path):
     assert len(fresh.text) == MAX_REPLY_CHARS and fresh.truncated_from == 3 * 1024 * 1024 + 11
     assert len(model.generate(REQUEST).text) == MAX_REPLY_CHARS
     assert cache_info(tmp_path).size_bytes < 1024 * 1024
+
+
+def test_a_format1_cache_is_migrated_and_its_replies_checksummed(tmp_path):
+    with sqlite3.connect(tmp_path / CACHE_FILE) as db:  # as icpi wrote it before checksums
+        db.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        db.execute("INSERT INTO meta VALUES ('format', '1')")
+        db.execute("CREATE TABLE replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
+                   "reply TEXT NOT NULL, created TEXT NOT NULL)")  # fmt: skip
+        key = request_key(CountingModel().cache_identity(), REQUEST)
+        db.execute("INSERT INTO replies VALUES (?, 'counting', 'old reply', 't')", (key,))
+    inner = CountingModel()
+    model = CachedModel(inner, ResponseCache(tmp_path))
+    assert model.generate(REQUEST) == Completion("old reply", cached=True)
+    assert inner.calls == 0
+    with sqlite3.connect(tmp_path / CACHE_FILE) as db:
+        assert db.execute("SELECT value FROM meta").fetchone() == ("2",)
+        (checksum,) = db.execute("SELECT checksum FROM replies").fetchone()
+    assert checksum == reply_checksum(key, "old reply", None)
+
+
+def test_a_changed_reply_is_dropped_with_one_warning_line(tmp_path):
+    inner = CountingModel()
+    model = CachedModel(inner, ResponseCache(tmp_path))
+    model.generate(REQUEST)
+    with sqlite3.connect(tmp_path / CACHE_FILE) as db:
+        db.execute("UPDATE replies SET reply = '-0.999'")
+    with pytest.warns(CacheWarning, match="does not match its checksum") as caught:
+        again = model.generate(REQUEST)
+    assert again.text == "reply 2 to INPUTS;" and not again.cached and inner.calls == 2
+    assert "\n" not in str(caught[0].message)
+    assert model.generate(REQUEST).cached  # the fresh reply is stored again
+
+
+def test_a_busy_cache_is_busy_not_corrupt(tmp_path):
+    ResponseCache(tmp_path).close()
+    holder = sqlite3.connect(tmp_path / CACHE_FILE, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        with pytest.raises(CacheError, match="another process holds its write lock") as caught:
+            ResponseCache(tmp_path, busy_timeout_s=0.2)
+        assert caught.value.kind == "busy" and "icpi cache clear" not in str(caught.value)
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()

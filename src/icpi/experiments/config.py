@@ -81,9 +81,22 @@ def make_config(
             plan.task.name: str(plan.dataset_file) if plan.dataset_file else None for plan in plans
         },
         "cost_units": {plan.task.name: str(plan.task.cost_unit) for plan in plans},
+        "cache": _cache_dir(plans),
         "created": utc_now(),
         "format": FORMAT,
     }
+
+
+def _cache_dir(plans: Sequence[TaskPlan]) -> str | None:
+    """The response cache directory the run's models use (None: no model, or no cache)."""
+    from icpi.llm import default_cache_dir
+
+    if not any(m.uses_llm for p in plans for m in p.methods.values()):
+        return None
+    option = next((p.model_options.get("cache") for p in plans if p.model_options), None)
+    if option is False or option is None:
+        return None
+    return str(default_cache_dir() if option is True else Path(option))
 
 
 def _constrain(plans: Sequence[TaskPlan]) -> str:

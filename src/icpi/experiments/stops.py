@@ -19,6 +19,7 @@ for an exception that is none of these (a bug keeps its traceback).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,9 +94,11 @@ class StopNotice:
         return None
 
 
-def benchmark_stops(folder: Path) -> StopNotice:
-    """The stop messages of ``icpi benchmark`` into run folder `folder`."""
-    resume = f"resume with: icpi benchmark --out {folder}"
+def benchmark_stops(folder: Path, options: Sequence[str] = ()) -> StopNotice:
+    """The stop messages of ``icpi benchmark`` into run folder `folder`; `options` are those
+    a resume needs again because the folder does not keep them (``--cache DIR``,
+    ``--no-cache``)."""
+    resume = " ".join(["resume with: icpi benchmark --out", str(folder), *options])
     return StopNotice(
         kept=f"everything done so far is in {folder / 'results.jsonl'}",
         resume=resume,

@@ -4,7 +4,7 @@ A run folder holds
 
 * ``config.json`` -- what was asked for (written by :func:`icpi.experiments.config.make_config`;
   fields below). All keys but the informative ones (``created``, ``dataset_files``,
-  ``cost_units``, ``format``, ``executor``) must be equal for a run to be resumed.
+  ``cost_units``, ``format``, ``executor``, ``cache``) must be equal for a run to be resumed.
 * ``results.jsonl`` -- one JSON object per executed iteration (fields below), appended,
   flushed and fsynced as soon as the iteration is done, so a killed run loses at most the
   iterations in flight.
@@ -273,13 +273,20 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         since=2,
         required=False,
     ),
+    Field(
+        "cache",
+        STR | NULL,
+        "the response cache directory the run's models used (null: none); informative",
+        since=2,
+        required=False,
+    ),
     Field("created", STR, "UTC ISO 8601 time the run started (informative)"),
     Field("format", POSITIVE, "format of the folder's files (see above); informative", since=2),
 )
 
 #: config keys that are informative only: they may differ when a run is resumed
 INFORMATIVE_CONFIG_KEYS = frozenset(
-    {"created", "dataset_files", "cost_units", "format", "executor"}
+    {"created", "dataset_files", "cost_units", "format", "executor", "cache"}
 )
 
 

@@ -14,9 +14,28 @@ entry. A sampled request is keyed by its seed: a seeded rerun gets the reply of 
 even from an endpoint whose seeded sampling is not repeatable (clear the cache for fresh
 samples).
 
-What is stored: the key, the model's name, the reply text and the time; never the prompt,
-an API key, a request header or a URL's credentials. Errors (an endpoint that is down, a
-refused request) are never stored: only replies.
+What is stored: the key, the model's name, the reply text (at most
+`icpi.llm.base.MAX_REPLY_CHARS` characters: a longer reply is cut before it is stored, and
+``truncated_from`` keeps its length), the time, and a checksum: the SHA-256 of the key, the
+reply and its length (`reply_checksum`); never the prompt, an API key, a request header or a
+URL's credentials. Errors (an endpoint that is down, a refused request) are never stored:
+only replies.
+
+Integrity. Every read checks the reply against its checksum: a reply changed on disk is
+never used -- it is dropped, a `CacheWarning` (one line) says so, and the model is asked
+again. Table format (`CACHE_FORMAT`, in the ``meta`` table): 1, ``replies(key, model, reply,
+created)``; 2 adds ``checksum`` and ``truncated_from``. A format-1 file is migrated in place
+when first opened (its replies are checksummed as they are then: what an older icpi stored
+is trusted once); a file of a newer format is refused.
+
+Errors. Every failure is one `CacheError` line saying what to do, by its cause (`kind`):
+"busy" (another process holds the write lock longer than `BUSY_TIMEOUT_S`: wait, or use
+another directory), "read-only" (no permission, a read-only or immutable file), "full" (no
+space left), "corrupt" (not an SQLite database, or damaged: ``icpi cache clear`` deletes
+it), "format" (a newer icpi's file), "io". `clear_cache` empties the cache through SQLite
+(waiting at most `CLEAR_BUSY_TIMEOUT_S` for a writer); it deletes the file only when it is
+corrupt *and* no process has it open (an exclusive lock on the file and its WAL and shared
+memory files), and never turns a busy or permission error into "corrupt".
 
 Several threads and processes may read and write one cache at once (SQLite in WAL mode with a
 busy timeout). When two of them ask the same new question at the same moment, the first reply
@@ -26,12 +45,14 @@ must be on a local disk (SQLite's WAL does not work over network file systems).
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import sqlite3
 import sys
 import threading
+import warnings
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -42,14 +63,81 @@ from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
 CACHE_DIR_ENV = "ICPI_CACHE_DIR"
 #: the cache's file inside its directory
 CACHE_FILE = "responses.sqlite3"
-#: version of the key and the table layout; a file of another version is refused
-CACHE_FORMAT = 1
+#: version of the table layout (module docstring): format 1 is migrated, newer refused
+CACHE_FORMAT = 2
+#: version of the key payload
+KEY_VERSION = 1
 #: seconds a writer waits for another process's lock before giving up
 BUSY_TIMEOUT_S = 60.0
+#: seconds `clear_cache` waits for another process's write lock before saying it is busy
+CLEAR_BUSY_TIMEOUT_S = 5.0
 
 
 class CacheError(LLMError):
-    """The response cache cannot be used (unwritable directory, corrupt or foreign file)."""
+    """The response cache cannot be used; `kind` says why (module docstring, "Errors")."""
+
+    def __init__(self, message: str, kind: str = "io") -> None:
+        super().__init__(message)
+        self.kind = kind
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (str(self), self.kind))
+
+
+class CacheWarning(UserWarning):
+    """A stored reply failed its checksum: it was dropped and the model asked again."""
+
+
+def reply_checksum(key: str, reply: str, truncated_from: int | None) -> str:
+    """The SHA-256 that a stored reply carries: its key, text and original length."""
+    text = f"{key}\0{reply}\0{'' if truncated_from is None else int(truncated_from)}"
+    return hashlib.sha256(text.encode("utf-8", errors="surrogatepass")).hexdigest()
+
+
+#: SQLite result codes (`sqlite3.Error.sqlite_errorname`, primary part) -> error kind
+_KINDS = {
+    "SQLITE_BUSY": "busy",
+    "SQLITE_LOCKED": "busy",
+    "SQLITE_READONLY": "read-only",
+    "SQLITE_PERM": "read-only",
+    "SQLITE_AUTH": "read-only",
+    "SQLITE_CANTOPEN": "read-only",
+    "SQLITE_FULL": "full",
+    "SQLITE_CORRUPT": "corrupt",
+    "SQLITE_NOTADB": "corrupt",
+}
+
+
+def _kind(exc: BaseException) -> str:
+    if isinstance(exc, sqlite3.Error):
+        name = str(getattr(exc, "sqlite_errorname", "") or "")
+        primary = "_".join(name.split("_")[:2])
+        return _KINDS.get(primary, "io")
+    if isinstance(exc, OSError):
+        kinds = {errno.ENOSPC: "full", errno.EDQUOT: "full", errno.EROFS: "read-only",
+                 errno.EACCES: "read-only", errno.EPERM: "read-only"}  # fmt: skip
+        return kinds.get(exc.errno, "io")
+    return "io"
+
+
+def cache_error(exc: BaseException, path: Path, doing: str) -> CacheError:
+    """`exc` (SQLite's or the file system's), met while `doing` with the cache at `path`,
+    as one line saying what to do about it."""
+    kind = _kind(exc)
+    directory = path.parent
+    where = f"the response cache {path}"
+    advice = {
+        "busy": "another process holds its write lock: wait for it, or choose another --cache DIR",
+        "read-only": "it cannot be written (no permission, or a read-only or immutable "
+        "file): make it writable, choose another --cache DIR or run with --no-cache",
+        "full": "no space left on its device: free space, choose another --cache DIR or run "
+        "with --no-cache",
+        "corrupt": f"it is damaged or not a cache: `icpi cache clear --cache {directory}` "
+        "deletes it (its replies are asked for again)",
+        "io": "choose another --cache DIR or run with --no-cache",
+    }[kind]
+    detail = " ".join(str(exc).split()) or type(exc).__name__
+    return CacheError(f"{where} failed while {doing} ({detail}): {advice}", kind)
 
 
 def default_cache_dir() -> Path:
@@ -71,7 +159,7 @@ def request_key(identity: dict, request: CompletionRequest) -> str:
     """The cache key of `request` to the backend described by `identity` (module docstring)."""
     greedy = request.temperature <= 0
     payload = {
-        "format": CACHE_FORMAT,
+        "format": KEY_VERSION,
         "model": identity,
         "prompt": request.prompt,
         "stop": list(request.stop),
@@ -82,6 +170,15 @@ def request_key(identity: dict, request: CompletionRequest) -> str:
     }
     text = json.dumps(payload, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+@dataclass(frozen=True)
+class StoredReply:
+    """A reply as the cache holds it (its checksum checked)."""
+
+    text: str
+    #: the reply's length before it was cut to MAX_REPLY_CHARS, None when it was not
+    truncated_from: int | None = None
 
 
 @dataclass(frozen=True)
@@ -105,15 +202,20 @@ class ResponseCache:
     Safe to share between threads; several processes may open the same directory.
     """
 
-    def __init__(self, directory: str | os.PathLike | None = None) -> None:
+    def __init__(
+        self, directory: str | os.PathLike | None = None, *, busy_timeout_s: float = BUSY_TIMEOUT_S
+    ) -> None:
         self.directory = Path(directory) if directory is not None else default_cache_dir()
         self.path = self.directory / CACHE_FILE
         self._lock = threading.Lock()
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             self._db = sqlite3.connect(
-                self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None, check_same_thread=False
+                self.path, timeout=busy_timeout_s, isolation_level=None, check_same_thread=False
             )
+        except (OSError, sqlite3.Error) as exc:
+            raise cache_error(exc, self.path, "opening it") from None
+        try:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
             self._db.execute(
@@ -125,38 +227,95 @@ class ResponseCache:
             )
             self._db.execute(
                 "CREATE TABLE IF NOT EXISTS replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
-                "reply TEXT NOT NULL, created TEXT NOT NULL)"
+                "reply TEXT NOT NULL, created TEXT NOT NULL, checksum TEXT, truncated_from "
+                "INTEGER)"
             )
-            (found,) = self._db.execute("SELECT value FROM meta WHERE name = 'format'").fetchone()
+            found = self._migrate()
         except (OSError, sqlite3.Error) as exc:
-            raise CacheError(
-                f"cannot use the response cache {self.path}: {exc}; run `icpi cache clear "
-                f"--cache {self.directory}`, choose another --cache DIR or run with --no-cache"
-            ) from exc
+            self._db.close()
+            raise cache_error(exc, self.path, "opening it") from None
         if found != str(CACHE_FORMAT):
             self._db.close()
             raise CacheError(
-                f"the response cache {self.path} has format {found}, this icpi reads format "
-                f"{CACHE_FORMAT}; run `icpi cache clear --cache {self.directory}` or choose "
-                "another --cache DIR"
+                f"the response cache {self.path} has format {found}, written by a newer icpi "
+                f"(this one reads formats 1..{CACHE_FORMAT}); upgrade icpi, choose another "
+                "--cache DIR or run with --no-cache",
+                "format",
             )
 
-    def get(self, key: str) -> str | None:
-        """The stored reply for `key`, or None."""
-        with self._lock:
-            row = self._run("SELECT reply FROM replies WHERE key = ?", (key,)).fetchone()
-        return None if row is None else row[0]
+    def _migrate(self) -> str:
+        """Bring a format-1 file to `CACHE_FORMAT` in one transaction (the columns added, its
+        replies checksummed as they are); the file's format afterwards. Of several processes
+        opening an old file at once, the first migrates it."""
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            (found,) = self._db.execute("SELECT value FROM meta WHERE name = 'format'").fetchone()
+            if found == "1":
+                columns = {row[1] for row in self._db.execute("PRAGMA table_info(replies)")}
+                for column, kind in (("checksum", "TEXT"), ("truncated_from", "INTEGER")):
+                    if column not in columns:
+                        self._db.execute(f"ALTER TABLE replies ADD COLUMN {column} {kind}")
+                rows = self._db.execute("SELECT key, reply FROM replies").fetchall()
+                self._db.executemany(
+                    "UPDATE replies SET checksum = ? WHERE key = ?",
+                    [(reply_checksum(key, reply, None), key) for key, reply in rows],
+                )
+                self._db.execute(
+                    "UPDATE meta SET value = ? WHERE name = 'format'", (str(CACHE_FORMAT),)
+                )
+                found = str(CACHE_FORMAT)
+            self._db.execute("COMMIT")
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        return found
 
-    def put(self, key: str, model: str, reply: str) -> str:
-        """Store `reply` unless `key` is already stored; return the stored reply."""
+    def _checked(self, key: str, row: tuple | None) -> StoredReply | None:
+        """A row (reply, checksum, truncated_from) if it passes its checksum; else the row is
+        dropped with a CacheWarning and None is returned (the model is asked again)."""
+        if row is None:
+            return None
+        reply, checksum, truncated_from = row
+        if isinstance(reply, str) and checksum == reply_checksum(key, reply, truncated_from):
+            return StoredReply(reply, truncated_from)
+        self._run("DELETE FROM replies WHERE key = ? AND checksum IS ?", (key, checksum))
+        warnings.warn(
+            f"the response cache {self.path}: the reply stored under key {key[:16]}... does not "
+            "match its checksum (changed on disk?); it was dropped and the model is asked "
+            "again",
+            CacheWarning,
+            stacklevel=3,
+        )
+        return None
+
+    def get(self, key: str) -> StoredReply | None:
+        """The stored reply for `key` (checked against its checksum), or None."""
+        with self._lock:
+            row = self._run(
+                "SELECT reply, checksum, truncated_from FROM replies WHERE key = ?", (key,)
+            ).fetchone()
+            return self._checked(key, row)
+
+    def put(
+        self, key: str, model: str, reply: str, truncated_from: int | None = None
+    ) -> StoredReply:
+        """Store `reply` unless `key` holds a sound one already; return what is stored."""
         created = datetime.now(UTC).isoformat(timespec="seconds")
+        checksum = reply_checksum(key, reply, truncated_from)
         with self._lock:
-            self._run(
-                "INSERT OR IGNORE INTO replies (key, model, reply, created) VALUES (?, ?, ?, ?)",
-                (key, model, reply, created),
-            )
-            row = self._run("SELECT reply FROM replies WHERE key = ?", (key,)).fetchone()
-        return reply if row is None else row[0]
+            for _ in range(2):  # a damaged entry in the way is dropped, then ours goes in
+                self._run(
+                    "INSERT OR IGNORE INTO replies (key, model, reply, created, checksum, "
+                    "truncated_from) VALUES (?, ?, ?, ?, ?, ?)",
+                    (key, model, reply, created, checksum, truncated_from),
+                )
+                row = self._run(
+                    "SELECT reply, checksum, truncated_from FROM replies WHERE key = ?", (key,)
+                ).fetchone()
+                stored = self._checked(key, row)
+                if stored is not None:
+                    return stored
+        return StoredReply(reply, truncated_from)  # pragma: no cover - dropped twice
 
     def info(self) -> CacheInfo:
         with self._lock:
@@ -190,10 +349,8 @@ class ResponseCache:
         try:
             return self._db.execute(sql, args)
         except sqlite3.Error as exc:
-            raise CacheError(
-                f"the response cache {self.path} failed: {exc}; run `icpi cache clear --cache "
-                f"{self.directory}` or run with --no-cache"
-            ) from exc
+            doing = "reading it" if sql.startswith("SELECT") else "writing it"
+            raise cache_error(exc, self.path, doing) from None
 
     def __enter__(self) -> ResponseCache:
         return self
@@ -234,11 +391,11 @@ class CachedModel(LanguageModel):
         key = request_key(self._identity, request)
         stored = self.cache.get(key)
         if stored is not None:
-            return Completion(text=stored, cached=True)
+            return Completion(text=stored.text, cached=True, truncated_from=stored.truncated_from)
         fresh = bounded(self.model.generate(request))  # a runaway reply is cut before storing
-        text = self.cache.put(key, self.model.name, fresh.text)
-        if text != fresh.text:  # another process stored its reply first: use that one
-            return Completion(text=text, cached=True)
+        kept = self.cache.put(key, self.model.name, fresh.text, fresh.truncated_from)
+        if kept.text != fresh.text:  # another process stored its reply first: use that one
+            return Completion(text=kept.text, cached=True, truncated_from=kept.truncated_from)
         return fresh
 
     def __repr__(self) -> str:
@@ -257,17 +414,63 @@ def cache_info(directory: str | os.PathLike | None = None) -> CacheInfo:
 
 def clear_cache(directory: str | os.PathLike | None = None, model: str | None = None) -> int:
     """Empty the cache in `directory` (only `model`'s entries when given); return how many
-    entries went. A file that SQLite cannot read (corrupt, another format) is deleted whole."""
+    entries went. A busy, read-only or full cache is a CacheError saying so and nothing is
+    deleted; a corrupt file is deleted whole, but only when no other process has it open
+    (module docstring)."""
     directory = Path(directory) if directory is not None else default_cache_dir()
     path = directory / CACHE_FILE
     if not path.exists():
         return 0
     try:
-        with ResponseCache(directory) as cache:
+        with ResponseCache(directory, busy_timeout_s=CLEAR_BUSY_TIMEOUT_S) as cache:
             return cache.clear(model)
-    except CacheError:
-        if model is not None:
+    except CacheError as exc:
+        if exc.kind != "corrupt" or model is not None:
             raise
-        for suffix in ("", "-wal", "-shm"):
-            path.with_name(path.name + suffix).unlink(missing_ok=True)
-        return 0
+    _delete_unused(path)
+    return 0
+
+
+def _delete_unused(path: Path) -> None:
+    """Delete a corrupt cache file (and its WAL and shared-memory files) after taking an
+    exclusive lock on each: a file another process has open or cannot be opened is kept."""
+    import fcntl
+
+    files = [p for p in (path, *(path.with_name(path.name + s) for s in ("-wal", "-shm")))
+             if p.exists()]  # fmt: skip
+    held = []
+    try:
+        for file in files:
+            try:
+                fd = os.open(file, os.O_RDWR)
+            except OSError as exc:
+                raise CacheError(
+                    f"the response cache {path} is damaged, but {file} cannot be opened to "
+                    f"delete it ({exc.strerror}); nothing was deleted",
+                    _kind(exc),
+                ) from None
+            held.append(fd)
+            try:
+                fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise CacheError(
+                    f"the response cache {path} is damaged, but another process is using "
+                    f"{file} (it holds a lock on it); nothing was deleted: stop it, then clear "
+                    "again",
+                    "busy",
+                ) from None
+        for file in files:
+            try:
+                file.unlink()
+            except FileNotFoundError:
+                pass
+            except OSError as exc:
+                raise CacheError(
+                    f"the response cache {path} is damaged, but {file} cannot be deleted "
+                    f"({exc.strerror}: an immutable file, or a folder without write "
+                    "permission); delete it yourself or choose another --cache DIR",
+                    _kind(exc),
+                ) from None
+    finally:
+        for fd in held:
+            os.close(fd)
