@@ -258,3 +258,15 @@ def test_a_full_disk_under_the_response_cache(disk):
     assert "no space left on its device: free space" in message and "cache clear" not in message
     with pytest.raises(CacheError, match="no space left on its device"):
         ResponseCache(disk / "other")
+
+
+def test_render_into_a_folder_that_is_a_file_says_so(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("not a folder")
+    args = ["render", "--task", "slide", "--theta", "0.0,0.3,0.6", "--frames", "1"]
+    line = one_error_line(invoke(*args, "--out", "afile/z.png"))
+    assert line == "error: cannot write 'afile/z.png': 'afile' is a file, not a folder"
+    deeper = one_error_line(invoke(*args, "--out", "afile/sub/z.png"))
+    assert "'afile' is a file, not a folder" in deeper
+    missing = one_error_line(invoke(*args, "--out", "nowhere/z.png"))
+    assert missing == "error: cannot write 'nowhere/z.png': folder 'nowhere' does not exist"

@@ -189,6 +189,7 @@ def test_non_utf8_bytes_are_replaced_and_a_valid_answer_is_kept(tmp_path):
     )
     execution = CommandExecutor(command, image_size=IMAGE_SIZE).execute(REQUEST)
     assert execution.info["executor_info"] == {"label": "\ufffdok"}
+    assert execution.info["executor_stdout_replaced_bytes"] == 1
     np.testing.assert_array_equal(execution.states, [[10.0, 20.0]])
 
 

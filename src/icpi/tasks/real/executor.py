@@ -609,6 +609,9 @@ class CommandExecutor(Executor):
         info: dict[str, Any] = {"executor": self.spec, "executor_wall_s": round(output.wall_s, 3)}
         if note is not None:
             info["executor_note"] = note
+        replaced = decode_output(output.stdout)[1]
+        if replaced:
+            info["executor_stdout_replaced_bytes"] = replaced
         if "info" in reply:
             info["executor_info"] = bounded_info(reply["info"])
         if "states" in reply:

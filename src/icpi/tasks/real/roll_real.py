@@ -19,7 +19,13 @@ import time
 import numpy as np
 
 from icpi.tasks.base import Rollout, Task, TaskInstance, check_seed
-from icpi.tasks.real.executor import Executor, ExecutorError, make_executor, request_for
+from icpi.tasks.real.executor import (
+    NOT_STARTED,
+    Executor,
+    ExecutorError,
+    make_executor,
+    request_for,
+)
 from icpi.tasks.real.tracker import BallTracker
 from icpi.tasks.roll import (
     GOAL_HIGH,
@@ -50,7 +56,8 @@ class RollRealInstance(TaskInstance):
         if executor is None:
             raise ExecutorError(
                 f"task {self.task.name!r} executes its rollouts on your robot: give --executor "
-                "COMMAND (see `icpi.tasks.real.executor`) or --executor manual"
+                "COMMAND (see `icpi.tasks.real.executor`) or --executor manual",
+                NOT_STARTED,
             )
         space = self.task.space
         request = request_for(self.task.name, space.names, space.units, clipped, self.goal)
