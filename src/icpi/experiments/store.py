@@ -8,7 +8,10 @@ A run folder holds
 * ``results.jsonl`` -- one JSON object per executed iteration (fields below), appended,
   flushed and fsynced as soon as the iteration is done, so a killed run loses at most the
   iterations in flight.
-* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`).
+* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`);
+* ``run.lock`` -- the lock the run writing the folder holds (:mod:`icpi.experiments.locks`);
+* ``executions.jsonl`` -- for a real system, every executor call's intent and outcome
+  (:mod:`icpi.experiments.executions`).
 
 Both files are checked on read against the schemas below (:data:`RECORD_SCHEMA`,
 :data:`CONFIG_SCHEMA`, the one place the formats are written down: the tables here are
