@@ -147,3 +147,35 @@ def test_a_signal_at_any_point_of_a_call_then_a_resume_drives_no_policy_twice(
 
         data = load(tmp_path / "real.npz")
         assert len(data) == 1 and np.all(np.isfinite(data.error))
+
+
+@pytest.mark.parametrize("command", ["improve", "collect"])
+def test_an_unfinished_call_is_refused_without_a_flag_and_reexecuted_when_told(
+    tmp_path: Path, command: str
+) -> None:
+    log = tmp_path / "robot.log"
+    (tmp_path / "robot.py").write_text(ROBOT)
+    (tmp_path / "launch.py").write_text(LAUNCHER)
+    executor = f"{sys.executable} {tmp_path / 'robot.py'} {log} {RUN_S} {STOP_S}"
+    args = [sys.executable, str(tmp_path / "launch.py"), *command_args(command, executor)]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    first = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)  # fmt: skip
+    wait_for(lambda: len(executions(log)) == 2, first)
+    first.send_signal(signal.SIGTERM)
+    first.communicate(timeout=120)
+    unfinished = executions(log)[1]
+    # no terminal to ask and no flag: refused in one line, nothing executed
+    refused = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True,
+                             stdin=subprocess.DEVNULL, timeout=300)  # fmt: skip
+    assert refused.returncode == 1 and "Traceback" not in refused.stderr
+    (line,) = [line for line in refused.stderr.splitlines() if line.strip()]
+    assert line.startswith("error: ") and "the robot may have executed it" in line
+    assert "--reexecute-unfinished" in line and "--skip-unfinished" in line
+    assert len(executions(log)) == 2
+    # told to: the same policy once more, after the first one had ended
+    again = subprocess.run([*args, "--reexecute-unfinished"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert again.returncode == 0, again.stdout + again.stderr
+    runs = executions(log)
+    assert [r.theta for r in runs].count(unfinished.theta) == 2 and overlapping(runs) == 0

@@ -6,8 +6,9 @@ could both append to ``results.jsonl``; every later resume and report then refus
 instance, iteration), the first record in the file, and moves aside, into
 ``results.moved-<UTC time>.jsonl`` beside it, byte for byte, the records that repeat one, and
 those an episode cannot be resumed from: after a gap in its iterations, or after a failed
-iteration (which ends an episode). The kept lines stay in their order and bytes; the file is
-replaced atomically, under the folder's lock. Nothing is deleted.
+iteration (which ends an episode), and a cut-off last line. The kept lines stay in their
+order and bytes; the file is replaced atomically, under the folder's lock. Nothing is
+deleted.
 """
 
 from __future__ import annotations
@@ -32,15 +33,18 @@ class Repaired:
     after_gap: int
     #: the file the moved records went to, None when nothing was moved
     moved_to: Path | None
+    #: whether a cut-off last line (a run killed while writing it) was moved too
+    cut_off: bool = False
 
     @property
     def summary(self) -> str:
         if self.moved_to is None:
             return f"nothing to repair: {self.results} holds {self.read} records, each once"
+        cut = " and a cut-off last line" if self.cut_off else ""
         return (
             f"{self.results}: read {self.read} records, kept {self.kept} (the first of each "
             f"iteration), moved {self.duplicates} duplicate(s) and {self.after_gap} record(s) "
-            f"after a gap or a failed iteration to {self.moved_to}; resume with: icpi "
+            f"after a gap or a failed iteration{cut} to {self.moved_to}; resume with: icpi "
             f"benchmark --out {self.results.parent} (or the same icpi improve)"
         )
 
@@ -58,13 +62,14 @@ def repair_run(folder: str | Path) -> Repaired:
 def _repair(results: Path) -> Repaired:
     data = results.read_bytes()
     lines = data.split(b"\n")
-    if lines and lines[-1] == b"":
-        lines.pop()
-    elif lines:
-        lines.pop()  # a cut-off last line: never a record (a reader drops it too)
+    moved: list[bytes] = []
+    cut_off = bool(lines) and lines[-1] != b""
+    if lines:
+        last = lines.pop()
+        if cut_off:  # never a record (a reader drops it too): moved aside with the rest
+            moved.append(last)
     seen: set[tuple] = set()
     kept: list[tuple[int, bytes, dict]] = []
-    moved: list[bytes] = []
     duplicates = 0
     for number, raw in enumerate(lines, start=1):
         try:
@@ -111,4 +116,4 @@ def _repair(results: Path) -> Repaired:
         b"".join(raw + b"\n" for raw in survivors),
         kept=f"{results} is unchanged; the records to move are also in {aside}",
     )
-    return Repaired(results, len(lines), len(survivors), duplicates, after_gap, aside)
+    return Repaired(results, len(lines), len(survivors), duplicates, after_gap, aside, cut_off)

@@ -45,6 +45,9 @@ class Interrupted(KeyboardInterrupt):
         self.call_state: str | None = None
         super().__init__(self.name)
 
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.signum,))
+
     @property
     def name(self) -> str:
         try:
