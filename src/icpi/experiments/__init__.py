@@ -53,6 +53,7 @@ from icpi.experiments.pools import (
     WorkerLostWarning,
     pool_for,
 )
+from icpi.experiments.prices import Price, PriceError, gather_prices
 from icpi.experiments.progress import BenchmarkProgress, progress_bar
 from icpi.experiments.repair import Repaired, repair_run
 from icpi.experiments.run import run_benchmark
@@ -84,6 +85,8 @@ __all__ = [
     "LockedError",
     "PlanRequest",
     "Pool",
+    "Price",
+    "PriceError",
     "ProcessPool",
     "RayPool",
     "Repaired",
@@ -109,6 +112,7 @@ __all__ = [
     "collection_stops",
     "episode_stops",
     "estimate_run",
+    "gather_prices",
     "goal_region",
     "improve_plan",
     "make_config",

@@ -5,28 +5,43 @@ Where: one SQLite file, ``responses.sqlite3``, in the cache directory: `default_
 ``~/.cache/icpi`` on Linux, ``~/Library/Caches/icpi`` on macOS, ``%LOCALAPPDATA%\\icpi`` on
 Windows), or a directory given explicitly (``icpi benchmark --cache DIR``).
 
-Key: the SHA-256 of everything that determines a reply: the backend's `cache_identity()`
-(backend kind, model name, endpoint URL without credentials, decoding settings; the embedded
-model's name holds its thread count, which changes greedy replies) and the request's prompt,
-stop strings, max_tokens, temperature, seed and grammar. A greedy request (temperature 0)
-does not depend on its seed, so its key holds seed 0: every greedy ask of one prompt shares one
-entry. A sampled request is keyed by its seed: a seeded rerun gets the reply of the first run,
-even from an endpoint whose seeded sampling is not repeatable (clear the cache for fresh
-samples).
+Key: the SHA-256 of everything that determines a reply (`request_key`): the backend's
+`cache_identity()` (backend kind, model name, endpoint URL without credentials, decoding
+settings; the embedded model's name holds its thread count, which changes greedy replies) and
+the request: what the model reads and how it decodes (stop strings, max_tokens, temperature,
+seed and grammar). What the model reads depends on the API (`LanguageModel.api`):
+
+* raw completion: the prompt. These keys are computed exactly as before chat existed (key
+  version `KEY_VERSION`), so replies cached by an older icpi stay valid;
+* chat: ``api: "chat"`` and the messages sent (`LanguageModel.messages`: any system message
+  and the prompt as the user message) instead of the prompt, so a chat reply is never served
+  for a raw request of the same prompt, nor for a chat request with another system message.
+
+A greedy request (temperature 0) does not depend on its seed, so its key holds seed 0: every
+greedy ask of one prompt shares one entry. A sampled request is keyed by its seed: a seeded
+rerun gets the reply of the first run, even from an endpoint whose seeded sampling is not
+repeatable (clear the cache for fresh samples).
 
 What is stored: the key, the model's name, the reply text (at most
 `icpi.llm.base.MAX_REPLY_CHARS` characters: a longer reply is cut before it is stored, and
-``truncated_from`` keeps its length), the time, and a checksum: the SHA-256 of the key, the
-reply and its length (`reply_checksum`); never the prompt, an API key, a request header or a
-URL's credentials. Errors (an endpoint that is down, a refused request) are never stored:
-only replies.
+``truncated_from`` keeps its length), the time, the reply's ``details``: its
+``finish_reason``, ``usage`` (token counts) and ``system_fingerprint`` as the model gave them
+(JSON, null when the backend reported none), and a checksum: the SHA-256 of the key, the
+reply, its length and its details (`reply_checksum`); never the prompt, an API key, a request
+header or a URL's credentials. Errors (an endpoint that is down, a refused request) are never
+stored: only replies. A reply served from the cache carries those details (of the call that
+produced it) and ``cached=True``: it cost no model call.
 
 Integrity. Every read checks the reply against its checksum: a reply changed on disk is
 never used -- it is dropped, a `CacheWarning` (one line) says so, and the model is asked
-again. Table format (`CACHE_FORMAT`, in the ``meta`` table): 1, ``replies(key, model, reply,
-created)``; 2 adds ``checksum`` and ``truncated_from``. A format-1 file is migrated in place
-when first opened (its replies are checksummed as they are then: what an older icpi stored
-is trusted once); a file of a newer format is refused.
+again.
+
+Table format (`CACHE_FORMAT`, in the ``meta`` table): 1, ``replies(key, model, reply,
+created)``; 2, the same plus the column ``details``; 3, plus ``checksum`` and
+``truncated_from``. A file of format 1 or 2 is migrated in place on open (the columns are
+added, old entries have no details; their keys are unchanged, and their replies are
+checksummed as they are then: what an older icpi stored is trusted once); a file of a newer
+format is refused.
 
 Errors. Every failure is one `CacheError` line saying what to do, by its cause (`kind`):
 "busy" (another process holds the write lock longer than `BUSY_TIMEOUT_S`: wait, or use
@@ -34,8 +49,8 @@ another directory), "read-only" (no permission, a read-only or immutable file), 
 space left), "corrupt" (not an SQLite database, or damaged: ``icpi cache clear`` deletes
 it), "format" (a newer icpi's file), "io". `clear_cache` empties the cache through SQLite
 (waiting at most `CLEAR_BUSY_TIMEOUT_S` for a writer); it deletes the file only when it is
-corrupt *and* no process has it open (an exclusive lock on the file and its WAL and shared
-memory files), and never turns a busy or permission error into "corrupt".
+corrupt *and* no process holds a lock on it (the file, its WAL and its shared memory), and
+never turns a busy or permission error into "corrupt".
 
 Several threads and processes may read and write one cache at once (SQLite in WAL mode with a
 busy timeout). When two of them ask the same new question at the same moment, the first reply
@@ -63,10 +78,12 @@ from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
 CACHE_DIR_ENV = "ICPI_CACHE_DIR"
 #: the cache's file inside its directory
 CACHE_FILE = "responses.sqlite3"
-#: version of the table layout (module docstring): format 1 is migrated, newer refused
-CACHE_FORMAT = 2
-#: version of the key payload
+#: version of the table layout (module docstring); older files are migrated, newer refused
+CACHE_FORMAT = 3
+#: version of the key payload; raw-completion keys are unchanged since version 1
 KEY_VERSION = 1
+#: the fields of a reply's stored details
+DETAIL_FIELDS = ("finish_reason", "usage", "system_fingerprint")
 #: seconds a writer waits for another process's lock before giving up
 BUSY_TIMEOUT_S = 60.0
 #: seconds `clear_cache` waits for another process's write lock before saying it is busy
@@ -88,9 +105,13 @@ class CacheWarning(UserWarning):
     """A stored reply failed its checksum: it was dropped and the model asked again."""
 
 
-def reply_checksum(key: str, reply: str, truncated_from: int | None) -> str:
-    """The SHA-256 that a stored reply carries: its key, text and original length."""
-    text = f"{key}\0{reply}\0{'' if truncated_from is None else int(truncated_from)}"
+def reply_checksum(
+    key: str, reply: str, truncated_from: int | None, details: str | None = None
+) -> str:
+    """The SHA-256 that a stored reply carries: its key, text, original length and details
+    (their JSON text as stored)."""
+    length = "" if truncated_from is None else str(int(truncated_from))
+    text = f"{key}\0{reply}\0{length}\0{'' if details is None else details}"
     return hashlib.sha256(text.encode("utf-8", errors="surrogatepass")).hexdigest()
 
 
@@ -155,13 +176,26 @@ def default_cache_dir() -> Path:
     return base / "icpi"
 
 
-def request_key(identity: dict, request: CompletionRequest) -> str:
-    """The cache key of `request` to the backend described by `identity` (module docstring)."""
+def request_key(
+    identity: dict,
+    request: CompletionRequest,
+    *,
+    api: str = "completions",
+    messages: list[dict[str, str]] | None = None,
+) -> str:
+    """The cache key of `request` to the backend described by `identity` (module docstring):
+    for ``api="chat"``, `messages` (the chat messages sent) stand for the prompt."""
     greedy = request.temperature <= 0
-    payload = {
-        "format": KEY_VERSION,
-        "model": identity,
-        "prompt": request.prompt,
+    payload: dict = {"format": KEY_VERSION, "model": identity}
+    if api == "chat":
+        if messages is None:
+            raise CacheError("a chat request's cache key needs the messages it is sent as")
+        payload |= {"api": "chat", "messages": messages}
+    elif api == "completions":
+        payload["prompt"] = request.prompt
+    else:
+        raise CacheError(f"unknown API {api!r}; known: completions, chat")
+    payload |= {
         "stop": list(request.stop),
         "max_tokens": int(request.max_tokens),
         "temperature": 0.0 if greedy else float(request.temperature),
@@ -174,9 +208,12 @@ def request_key(identity: dict, request: CompletionRequest) -> str:
 
 @dataclass(frozen=True)
 class StoredReply:
-    """A reply as the cache holds it (its checksum checked)."""
+    """A reply as the cache holds it."""
 
     text: str
+    #: finish_reason, usage and system_fingerprint of the call that produced it (None when
+    #: stored without them: by the backend, or by a format-1 cache)
+    details: dict | None = None
     #: the reply's length before it was cut to MAX_REPLY_CHARS, None when it was not
     truncated_from: int | None = None
 
@@ -227,8 +264,8 @@ class ResponseCache:
             )
             self._db.execute(
                 "CREATE TABLE IF NOT EXISTS replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
-                "reply TEXT NOT NULL, created TEXT NOT NULL, checksum TEXT, truncated_from "
-                "INTEGER)"
+                "reply TEXT NOT NULL, created TEXT NOT NULL, details TEXT, checksum TEXT, "
+                "truncated_from INTEGER)"
             )
             found = self._migrate()
         except (OSError, sqlite3.Error) as exc:
@@ -244,22 +281,25 @@ class ResponseCache:
             )
 
     def _migrate(self) -> str:
-        """Bring a format-1 file to `CACHE_FORMAT` in one transaction (the columns added, its
-        replies checksummed as they are); the file's format afterwards. Of several processes
-        opening an old file at once, the first migrates it."""
+        """Bring a file of format 1 or 2 to `CACHE_FORMAT` in one transaction (the columns
+        added, its replies checksummed as they are); the file's format afterwards. Of several
+        processes opening an old file at once, the first migrates it."""
         self._db.execute("BEGIN IMMEDIATE")
         try:
             (found,) = self._db.execute("SELECT value FROM meta WHERE name = 'format'").fetchone()
-            if found == "1":
+            if found in ("1", "2"):
                 columns = {row[1] for row in self._db.execute("PRAGMA table_info(replies)")}
-                for column, kind in (("checksum", "TEXT"), ("truncated_from", "INTEGER")):
+                for column, kind in (
+                    ("details", "TEXT"), ("checksum", "TEXT"), ("truncated_from", "INTEGER")
+                ):  # fmt: skip
                     if column not in columns:
                         self._db.execute(f"ALTER TABLE replies ADD COLUMN {column} {kind}")
-                rows = self._db.execute("SELECT key, reply FROM replies").fetchall()
+                rows = self._db.execute("SELECT key, reply, details FROM replies").fetchall()
                 self._db.executemany(
                     "UPDATE replies SET checksum = ? WHERE key = ?",
-                    [(reply_checksum(key, reply, None), key) for key, reply in rows],
-                )
+                    [(reply_checksum(key, reply, None, details), key)
+                     for key, reply, details in rows],
+                )  # fmt: skip
                 self._db.execute(
                     "UPDATE meta SET value = ? WHERE name = 'format'", (str(CACHE_FORMAT),)
                 )
@@ -270,14 +310,18 @@ class ResponseCache:
             raise
         return found
 
+    _SELECT = "SELECT reply, details, checksum, truncated_from FROM replies WHERE key = ?"
+
     def _checked(self, key: str, row: tuple | None) -> StoredReply | None:
-        """A row (reply, checksum, truncated_from) if it passes its checksum; else the row is
-        dropped with a CacheWarning and None is returned (the model is asked again)."""
+        """A row (reply, details, checksum, truncated_from) if it passes its checksum; else
+        the row is dropped with a CacheWarning and None is returned (the model is asked
+        again)."""
         if row is None:
             return None
-        reply, checksum, truncated_from = row
-        if isinstance(reply, str) and checksum == reply_checksum(key, reply, truncated_from):
-            return StoredReply(reply, truncated_from)
+        reply, details, checksum, truncated_from = row
+        sound = isinstance(reply, str) and (details is None or isinstance(details, str))
+        if sound and checksum == reply_checksum(key, reply, truncated_from, details):
+            return StoredReply(reply, _details(details), truncated_from)
         self._run("DELETE FROM replies WHERE key = ? AND checksum IS ?", (key, checksum))
         warnings.warn(
             f"the response cache {self.path}: the reply stored under key {key[:16]}... does not "
@@ -291,31 +335,32 @@ class ResponseCache:
     def get(self, key: str) -> StoredReply | None:
         """The stored reply for `key` (checked against its checksum), or None."""
         with self._lock:
-            row = self._run(
-                "SELECT reply, checksum, truncated_from FROM replies WHERE key = ?", (key,)
-            ).fetchone()
-            return self._checked(key, row)
+            return self._checked(key, self._run(self._SELECT, (key,)).fetchone())
 
     def put(
-        self, key: str, model: str, reply: str, truncated_from: int | None = None
+        self,
+        key: str,
+        model: str,
+        reply: str,
+        details: dict | None = None,
+        truncated_from: int | None = None,
     ) -> StoredReply:
-        """Store `reply` unless `key` holds a sound one already; return what is stored."""
+        """Store `reply` (with its `details`) unless `key` holds a sound one already; return
+        what is stored under `key`."""
         created = datetime.now(UTC).isoformat(timespec="seconds")
-        checksum = reply_checksum(key, reply, truncated_from)
+        text = None if details is None else json.dumps(details, sort_keys=True, allow_nan=False)
+        checksum = reply_checksum(key, reply, truncated_from, text)
         with self._lock:
             for _ in range(2):  # a damaged entry in the way is dropped, then ours goes in
                 self._run(
-                    "INSERT OR IGNORE INTO replies (key, model, reply, created, checksum, "
-                    "truncated_from) VALUES (?, ?, ?, ?, ?, ?)",
-                    (key, model, reply, created, checksum, truncated_from),
+                    "INSERT OR IGNORE INTO replies (key, model, reply, created, details, "
+                    "checksum, truncated_from) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (key, model, reply, created, text, checksum, truncated_from),
                 )
-                row = self._run(
-                    "SELECT reply, checksum, truncated_from FROM replies WHERE key = ?", (key,)
-                ).fetchone()
-                stored = self._checked(key, row)
+                stored = self._checked(key, self._run(self._SELECT, (key,)).fetchone())
                 if stored is not None:
                     return stored
-        return StoredReply(reply, truncated_from)  # pragma: no cover - dropped twice
+        return StoredReply(reply, details, truncated_from)  # pragma: no cover - dropped twice
 
     def info(self) -> CacheInfo:
         with self._lock:
@@ -365,8 +410,9 @@ class ResponseCache:
 class CachedModel(LanguageModel):
     """`model` behind a `ResponseCache`: a reply is asked for once, then served from disk.
 
-    Its `name`, `accepts_grammar` and `cache_identity()` are the wrapped model's. A served
-    reply is a `Completion` with ``cached=True``.
+    Its `name`, `accepts_grammar`, `api` and `cache_identity()` are the wrapped model's. A
+    served reply is a `Completion` with ``cached=True``, the stored details and the request
+    body the wrapped model would send.
     """
 
     def __init__(self, model: LanguageModel, cache: ResponseCache) -> None:
@@ -382,24 +428,70 @@ class CachedModel(LanguageModel):
     def accepts_grammar(self) -> bool:  # type: ignore[override]
         return self.model.accepts_grammar
 
+    @property
+    def api(self) -> str:  # type: ignore[override]
+        return self.model.api
+
+    def messages(self, request: CompletionRequest) -> list[dict[str, str]] | None:
+        return self.model.messages(request)
+
+    def request_body(self, request: CompletionRequest) -> dict | None:
+        return self.model.request_body(request)
+
     def cache_identity(self) -> dict:
         return self.model.cache_identity()
 
-    def generate(self, request: CompletionRequest) -> Completion:
+    def key(self, request: CompletionRequest) -> str:
+        """The cache key of `request` to the wrapped model."""
         if self._identity is None:
             self._identity = self.model.cache_identity()
-        key = request_key(self._identity, request)
+        api = self.model.api
+        messages = self.model.messages(request) if api == "chat" else None
+        return request_key(self._identity, request, api=api, messages=messages)
+
+    def generate(self, request: CompletionRequest) -> Completion:
+        key = self.key(request)
         stored = self.cache.get(key)
         if stored is not None:
-            return Completion(text=stored.text, cached=True, truncated_from=stored.truncated_from)
+            return self._served(stored, request)
         fresh = bounded(self.model.generate(request))  # a runaway reply is cut before storing
-        kept = self.cache.put(key, self.model.name, fresh.text, fresh.truncated_from)
+        details = {
+            "finish_reason": fresh.finish_reason,
+            "usage": dict(fresh.usage) if fresh.usage is not None else None,
+            "system_fingerprint": fresh.system_fingerprint,
+        }
+        kept = self.cache.put(key, self.model.name, fresh.text, details, fresh.truncated_from)
         if kept.text != fresh.text:  # another process stored its reply first: use that one
-            return Completion(text=kept.text, cached=True, truncated_from=kept.truncated_from)
+            return self._served(kept, request)
         return fresh
+
+    def _served(self, stored: StoredReply, request: CompletionRequest) -> Completion:
+        details = stored.details or {}
+        usage = details.get("usage")
+        return Completion(
+            text=stored.text,
+            cached=True,
+            finish_reason=details.get("finish_reason"),
+            usage=usage if isinstance(usage, dict) else None,
+            system_fingerprint=details.get("system_fingerprint"),
+            api=self.model.api,
+            request=self.model.request_body(request),
+            truncated_from=stored.truncated_from,
+        )
 
     def __repr__(self) -> str:
         return f"CachedModel({self.model!r}, {self.cache!r})"
+
+
+def _details(text: str | None) -> dict | None:
+    """Stored details (JSON text) as a dict; None for none or for text that is not an object."""
+    if text is None:
+        return None
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
 
 
 def cache_info(directory: str | os.PathLike | None = None) -> CacheInfo:
