@@ -65,7 +65,7 @@ import numpy as np
 from icpi.data.build import MAX_REDRAWS, NEAR_SCALE_MAX, NEAR_SCALE_MIN, TRAINING_SEED_START
 from icpi.data.dataset import DatasetError, ExampleRows, ImprovementDataset
 from icpi.errors import InputError, storage_error, write_atomically
-from icpi.tasks import Interrupted, deferred_interrupts
+from icpi.tasks import Interrupted, deferred_interrupts, numerics
 from icpi.tasks.base import Rollout, SimulationError, Task, TaskError
 
 BUILDER = "icpi.data.hindsight.build_hindsight"
@@ -601,6 +601,9 @@ def build_hindsight(
         },
         "build_seconds": round(elapsed, 1),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        # the numerics that built it: a rebuild elsewhere agrees within the task's tolerance
+        # where the search takes the same branches (docs/reproducibility.md)
+        "numerics": numerics.fingerprint(),
     }
     if book is not None:
         meta["settings"]["journal"] = book.path.name

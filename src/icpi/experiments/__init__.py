@@ -56,7 +56,7 @@ from icpi.experiments.pools import (
 from icpi.experiments.prices import Price, PriceError, gather_prices
 from icpi.experiments.progress import BenchmarkProgress, progress_bar
 from icpi.experiments.repair import Repaired, repair_run
-from icpi.experiments.run import run_benchmark
+from icpi.experiments.run import NumericsWarning, run_benchmark
 from icpi.experiments.settings import (
     BenchmarkSettings,
     attach_executors,
@@ -89,6 +89,7 @@ __all__ = [
     "PriceError",
     "ProcessPool",
     "RayPool",
+    "NumericsWarning",
     "Repaired",
     "ResumeError",
     "RunnerError",

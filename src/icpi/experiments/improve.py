@@ -49,6 +49,7 @@ class FixedGoalTask(Task):
     version = property(lambda self: self.inner.version)
     cost_unit = property(lambda self: self.inner.cost_unit)
     deterministic = property(lambda self: self.inner.deterministic)
+    outcome_tolerance = property(lambda self: self.inner.outcome_tolerance)
     camera = property(lambda self: self.inner.camera)
     state_labels = property(lambda self: self.inner.state_labels)
     dataset_builder = property(lambda self: self.inner.dataset_builder)

@@ -65,6 +65,7 @@ from icpi.tasks.base import (
     coordinates,
     interactions_paragraph,
 )
+from icpi.tasks.numerics import Tolerance
 
 #: the scene (beside this module); the arm, rod and rope are arms/ur5e.xml
 SCENE = "rope_swing.xml"
@@ -407,6 +408,11 @@ class _RopeSwingBase(Task):
     #: reach (~1.2 m) plus the longest rod and rope (~2 m) of the base, the goals within 2.1 m
     error_bound = 6.0
     version = VERSION
+    #: m: other BLAS kernels and CPUs left outcomes identical; a 1e-12 relative change of the
+    #: start state (or of theta) moved the tip path by up to 7.4e-11 m after the 4 s swing (the
+    #: rope amplifies it ~50x, it does not blow it up); 10 times that, rounded up
+    #: (docs/reproducibility.md)
+    outcome_tolerance = Tolerance(1e-9)
 
     @abstractmethod
     def simulation(self, tau: dict[str, float]) -> RopeSwingSim:
