@@ -32,7 +32,9 @@ the backend said (`icpi.llm.Completion`; null where it does not say): ``api`` ("
 answers -- without the prompt, which every attempt of a proposal shares: raw completion's
 ``prompt`` is the proposal's ``prompt``, chat's ``messages`` are the proposal's
 ``messages``), ``finish_reason``, ``system_fingerprint`` and ``usage`` (token counts as the
-server reported them; for a cached reply, those of the call that produced it).
+server reported them; for a cached reply, those of the call that produced it). A reply longer
+than `icpi.llm.base.MAX_REPLY_CHARS` is cut to it before it is parsed, and its record says
+how long it was (``reply_truncated_from``, characters).
 
 A proposal's record (`Answer.record`) holds the attempts and, for a chat model, ``messages``
 (the chat messages every attempt sent: an optional system message and the prompt, byte for
@@ -49,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from icpi.llm.base import CompletionRequest, LanguageModel
+from icpi.llm.base import CompletionRequest, LanguageModel, bounded
 from icpi.methods.base import MethodError, episode_rng
 from icpi.methods.prompt import ReplyError
 from icpi.methods.registry import MethodOption
@@ -237,7 +239,7 @@ def _attempt(
     constrained: bool,
 ) -> tuple[dict, np.ndarray | None, list | None]:
     """(the attempt's record, its parsed value or None, the chat messages it sent or None)."""
-    completion = model.generate(request)
+    completion = bounded(model.generate(request))  # at most MAX_REPLY_CHARS characters
     # a backend that returns something else than a Completion (or a Completion whose text is
     # not a str) gave a malformed reply: parse refuses it below, and it is recorded as such
     text = getattr(completion, "text", completion)
@@ -262,6 +264,9 @@ def _attempt(
         "system_fingerprint": getattr(completion, "system_fingerprint", None),
         "usage": dict(usage) if isinstance(usage, Mapping) else None,
     }
+    truncated = getattr(completion, "truncated_from", None)
+    if truncated is not None:
+        record["reply_truncated_from"] = int(truncated)
     try:
         value = np.asarray(parse(text), dtype=float)
     except ReplyError as exc:
