@@ -19,15 +19,17 @@ OpenAI-compatible server on 127.0.0.1 that answers every completion with three s
 (there is no internet; ``openai:MODEL`` specs work unchanged), ``OPENAI_API_KEY`` is a dummy.
 
 How each command is run: the first rule of `RULES` whose ``match`` (a regex, searched in the
-command as written) matches decides: ``skip`` it (with the reason), or run it after the
-rule's ``replace`` pairs (regex, replacement; ``{repo}`` is the checkout) and with its
-``append`` text added. The substitutions of `EVERYWHERE` apply to every command first (paths
-of the checkout's own scripts). A command that no rule matches runs exactly as written. A command
-that reads as run exactly like one that ran before (on another page) is not run again. Rules
-exist for three reasons only, each said in its ``why``: the command needs what this machine
-has not (a Ray cluster, a robot, a person at the keyboard); it is long (the paper's protocol,
-a dataset build): then it runs with tiny arguments; or it would write into the checkout (a
-shipped dataset).
+command as written) matches decides: ``skip`` it (with the reason), or run it after the rule's
+``replace`` pairs (regex, replacement; ``{repo}`` is the checkout, ``{here}`` the page's
+temporary folder) and with its ``append`` text added. The substitutions of `EVERYWHERE` apply
+to every command first (paths of the checkout's own scripts). A command that no rule matches
+runs exactly as written. A command that reads as run exactly like one that ran before (on
+another page) is not run again. Rules exist for three reasons only, each said in its ``why``:
+the command needs what this machine has not (a Ray cluster, a robot, a person at the keyboard);
+it is long (the paper's protocol, a dataset build): then it runs with tiny arguments; or it
+would write into the checkout (a shipped dataset, a script that runs in the checkout): then it
+writes under ``{here}``. Nothing a command writes lands in the checkout (besides ``.venv``,
+which setup builds).
 
 Adding a command to the docs: nothing to do if it runs in under `TIMEOUT_S` seconds as
 written (on 2 idle cores; ``--timeout-scale`` stretches every limit on a busy machine).
@@ -106,8 +108,9 @@ RULES: tuple[Rule, ...] = (
     # -- long: run with tiny arguments
     Rule(
         r"scripts/quickstart\.sh",
-        "the main job (minutes): one instance, one iteration (arguments go to icpi benchmark)",
-        append=f" {TINY_RUN} --out quickstart",
+        "the main job (minutes): one instance, one iteration (arguments go to icpi benchmark), "
+        "written in the page's temporary folder (the script runs in the checkout)",
+        append=f" {TINY_RUN} --out {{here}}/quickstart",
         timeout=420,
     ),
     Rule(
@@ -406,12 +409,13 @@ def run(plan_: Plan, cwd: Path, env: dict[str, str], timeout_scale: float = 1.0)
     with everything it started."""
     if plan_.run is None:
         return Outcome(plan_, True, 0.0)
+    text = plan_.run.replace("{here}", str(cwd))
     if plan_.command.language in PYTHON_LANGUAGES:
         script = cwd / f"block_{plan_.command.line}.py"
-        script.write_text(plan_.run + "\n")
+        script.write_text(text + "\n")
         argv = ["python", script.name]
     else:
-        argv = ["bash", "-euo", "pipefail", "-c", plan_.run]
+        argv = ["bash", "-euo", "pipefail", "-c", text]
     timeout = plan_.timeout * timeout_scale
     started = time.perf_counter()
     process = subprocess.Popen(

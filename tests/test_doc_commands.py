@@ -71,6 +71,9 @@ def test_every_documented_command_has_a_plan_and_every_rule_is_used():
             # nothing writes into the shipped datasets
             if p.run.startswith("icpi dataset build"):
                 assert "--out " in p.run, p.command.where
+            # a script that runs in the checkout writes its run under the page's folder
+            if "scripts/quickstart.sh" in p.run:
+                assert "--out {here}/" in p.run, p.command.where
     used = {p.rule.match for p in plans if p.rule is not None}
     stale = [r.match for r in checker.RULES if r.match not in used]
     assert not stale, f"rules that match no documented command (remove them): {stale}"
@@ -93,6 +96,12 @@ def test_a_failure_names_the_file_the_line_and_the_command(tmp_path, language):
     assert not outcome.ok
     report = outcome.report()
     assert report.startswith(f"FAIL docs/page.md:12: {text}") and "exit status 3" in report
+
+
+def test_here_is_the_pages_temporary_folder(tmp_path):
+    plan = checker.Plan(checker.Command("x.md", 1, "bash", "x"), "touch {here}/made", None, 30.0)
+    assert checker.run(plan, tmp_path, checker.environment(tmp_path, "x")).ok
+    assert (tmp_path / "made").is_file()
 
 
 def test_commands_run_headless_with_the_checkouts_tools(tmp_path, monkeypatch):

@@ -69,8 +69,9 @@ Iterations = Annotated[int | None, Opt(help="Iterations K after theta_0 (default
     "preset's).")]
 Methods = Annotated[list[str] | None, Opt("--methods", "-m", help="Methods, comma-separated "
     "(default: all).")]
-Models = Annotated[list[str] | None, Opt(help="LLM spec: embedded (default) | openai:MODEL | "
-    "openai:MODEL@URL. Repeat it to run every LLM method once per model on the same instances.")]
+Models = Annotated[list[str] | None, Opt(help="LLM spec: embedded (default) | openai:MODEL "
+    "(chat) | openai:MODEL@URL | openai-text:MODEL[@URL] (raw completion). Repeat it to run "
+    "every LLM method once per model on the same instances.")]
 MethodOptions = Annotated[list[str] | None, Opt(help="Method option NAME=VALUE (every method that "
     "has it) or METHOD:NAME=VALUE, read by the option's type; `icpi methods NAME` lists them "
     "(repeatable).")]
@@ -82,8 +83,8 @@ StartPolicies = Annotated[list[str] | None, Opt("--theta0", metavar="[TASK=]V1,V
     "Recorded in config.json.")]
 Datasets = Annotated[list[Path] | None, Opt(help="Dataset file to use for the task it was built "
     "for (repeatable).")]
-DryRun = Annotated[bool, Opt("--dry-run", help="Print the rollouts, LLM queries and estimated "
-    "time; run nothing.")]
+DryRun = Annotated[bool, Opt("--dry-run", help="Print the rollouts, LLM queries, tokens, cost "
+    "and estimated time; run nothing.")]
 Workers = Annotated[int, Opt(help="Episodes at once in N worker processes (with --ray: N CPUs of "
     "a local instance, N episodes at once).")]
 Ray = Annotated[str | None, Opt(metavar="[ADDRESS]", help="Run episodes as Ray tasks: on the "
@@ -100,6 +101,18 @@ RequestTimeout = Annotated[float | None, Opt(help="Seconds an endpoint request m
     "is retried (60).")]
 RequestRetries = Annotated[int | None, Opt(help="Retries of a failed endpoint request, with "
     "backoff (4).")]
+System = Annotated[str | None, Opt(help="System message chat models get before every prompt "
+    "(default: none; the prompt is one user message). Recorded in config.json.")]
+OmitParams = Annotated[list[str] | None, Opt("--omit-param", help="A request parameter never "
+    "sent (temperature, top_p, seed, stop, max_tokens, max_completion_tokens), for models that "
+    "refuse it; recorded in config.json (repeatable).")]
+Prices = Annotated[list[str] | None, Opt("--price", help="MODEL=IN,OUT: US dollars per million "
+    "input and output tokens, e.g. gpt-4o=2.50,10.00, for the cost in the report and the dry "
+    "run (repeatable; no price is built in).")]
+PricesFile = Annotated[Path | None, Opt("--prices", help="A .toml or .json file of prices: "
+    "[MODEL] input = IN, output = OUT (dollars per million tokens).")]
+QueryLatency = Annotated[float | None, Opt(help="--dry-run: seconds one endpoint query takes "
+    "(default 1.5, a guess).")]
 ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
     '"COMMAND" that executes a rollout, or manual.')]
 # report, figure qualitative
@@ -130,8 +143,8 @@ ShowTask = Annotated[str | None, Opt("--task", "-t", help="Show the shipped data
 Goal = Annotated[str | None, Opt(help="Goal, task units: U,V pixels for the roll tasks.")]
 ImproveExecutor = Annotated[str | None, Opt(help='Real tasks: "COMMAND" that executes a rollout, '
     "or manual.")]
-Model = Annotated[str | None, Opt(help="LLM spec: embedded (default), openai:MODEL or "
-    "openai:MODEL@URL.")]
+Model = Annotated[str | None, Opt(help="LLM spec: embedded (default), openai:MODEL[@URL] "
+    "(chat) or openai-text:MODEL[@URL] (raw completion).")]
 Dataset = Annotated[Path | None, Opt(help="Dataset file (default: the task's shipped one).")]
 CollectExecutor = Annotated[str, Opt(help='"COMMAND" that executes a rollout on the robot, or '
     "manual.")]
@@ -139,6 +152,11 @@ CollectJournal = Annotated[Path | None, Opt(help="Journal of every execution (de
     "OUT.journal.jsonl); resumable.")]
 KeepInGoalRegion = Annotated[bool, Opt("--in-goal-region", help="Keep only guides that end in the "
     "task's goals.")]
+ReexecuteUnfinished = Annotated[bool, Opt("--reexecute-unfinished", help="Real tasks: execute "
+    "again a call whose outcome is unknown (icpi stopped while it ran). Default: ask on a "
+    "terminal, else refuse.")]
+SkipUnfinished = Annotated[bool, Opt("--skip-unfinished", help="Real tasks: do not execute such "
+    "a call again (a run records it as failed, ending its episode; a collection draws anew).")]
 # methods, cache
 MethodName = Annotated[str | None, Arg(help="A method: list its options in full.")]
 ModelReplies = Annotated[str | None, Opt(help="Delete only this model's replies (name as `info` "
@@ -189,17 +207,40 @@ def user_errors() -> Iterator[None]:
 
 @contextmanager
 def reported_stops(notice: StopNotice, started: float | None = None) -> Iterator[None]:
-    """A run that stops part-way (`icpi.experiments.stops`): its message and exit status."""
+    """A run that stops part-way (`icpi.experiments.stops`): its message and exit status.
+    SIGINT, SIGTERM and SIGHUP stop it alike (`icpi.tasks.handle_signals`)."""
+    from icpi.tasks import handle_signals
+
     try:
-        yield
+        with handle_signals():
+            yield
     except BaseException as exc:
         stop = notice.stopped(exc, None if started is None else time.perf_counter() - started)
         if stop is None:
             raise
-        if stop.is_error:
-            raise fail(stop.message) from None
-        say(stop.message, err=stop.to_stderr)
+        try:
+            if stop.is_error:
+                raise fail(stop.message) from None
+            say(stop.message, err=stop.to_stderr)
+        except OSError:  # the terminal is gone (SIGHUP): the exit status says it
+            pass
         raise typer.Exit(stop.exit_code) from None
+
+
+def unfinished_choice(reexecute: bool, skip: bool):  # noqa: ANN201 - an UnfinishedPolicy
+    """What to do with a real system's unfinished calls: the flags, else ask on a terminal,
+    else refuse (naming the flags)."""
+    from icpi.experiments import unfinished_policy
+
+    ask = _ask_unfinished if sys.stdin.isatty() and sys.stdout.isatty() else None
+    return unfinished_policy(reexecute, skip, ask)
+
+
+def _ask_unfinished(question: str) -> str:
+    import click
+
+    say(question, prefix="[bold yellow]unfinished call:[/bold yellow] ")
+    return typer.prompt("r / s / q", type=click.Choice(["r", "s", "q"]), show_choices=False)
 
 
 def _split(values: list[str] | None) -> list[str] | None:
@@ -300,11 +341,19 @@ def benchmark_command(
     no_cache: NoCache = False,
     request_timeout: RequestTimeout = None,
     request_retries: RequestRetries = None,
+    system: System = None,
+    omit_param: OmitParams = None,
+    price: Prices = None,
+    prices: PricesFile = None,
+    query_latency: QueryLatency = None,
     executor_command: ExecutorCommand = None,
     executor_timeout: ExecutorTimeout = None,
+    reexecute_unfinished: ReexecuteUnfinished = False,
+    skip_unfinished: SkipUnfinished = False,
 ) -> None:
     """Run methods on held-out task instances for K iterations; resumable (see --out)."""
     from icpi import experiments as ex
+    from icpi.errors import InputError
 
     with user_errors():
         settings = ex.resolve_benchmark(
@@ -312,37 +361,53 @@ def benchmark_command(
             first_instance=first_instance, iterations=iterations, models=model or (),
             options=option or (), out=out, preset=preset, datasets=dataset or (),
             constrain=constrain, cache=cache, no_cache=no_cache, request_timeout=request_timeout,
-            request_retries=request_retries, theta_0=theta0 or (), notify=say,
+            request_retries=request_retries, system=system, omit_params=omit_param or (),
+            theta_0=theta0 or (), notify=say,
         )  # fmt: skip
+        costs = ex.gather_prices(price or (), prices)
+        if query_latency is not None and not query_latency > 0:
+            raise InputError(f"--query-latency must be a positive number of seconds, got "
+                             f"{query_latency}")  # fmt: skip
         pool = ex.pool_for(workers=workers, concurrency=concurrency, ray=ray)
         request = settings.plan_request()
         plans = request()
         # a real system's executor lives in this process: its episodes run here, one at a time
         ex.attach_executors([plan.task for plan in plans], executor_command, executor_timeout, pool)
+        ex.check_request(plans, settings.seeds, settings.iterations)  # the dry run's refusals too
         if dry_run:
-            print_estimate(plans, settings, out)
+            print_estimate(plans, settings, out, costs, query_latency, concurrency)
             return
         if isinstance(pool, ex.SerialPool | ex.ThreadPool):
             load_models(plans)  # the models answer in this process
         folder = out if out is not None else ex.new_run_folder()
         say(settings.describe(plans[0].method_names, pool, folder))
         started = time.perf_counter()
-        stops = ex.benchmark_stops(folder)
+        again = ["--cache", str(cache)] if cache is not None else ["--no-cache"] if no_cache else []
+        stops = ex.benchmark_stops(folder, again)
+        unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(stops, started), ex.BenchmarkProgress(console) as progress:
-            ex.run_benchmark(request, instances=list(settings.seeds), out=folder, pool=pool,
-                             iterations=settings.iterations, progress=progress)  # fmt: skip
+            ex.run_benchmark(request, instances=settings.seeds, out=folder, pool=pool,
+                             iterations=settings.iterations, progress=progress,
+                             unfinished=unfinished, notify=say)  # fmt: skip
         say(f"done in {time.perf_counter() - started:.0f} s")
-        print_results(folder)
+        print_results(folder, costs)
 
 
-def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path | None) -> None:
-    """`--dry-run`: the work a benchmark would do (after what `out` holds) and its time."""
+def print_estimate(
+    plans: list[TaskPlan], settings: BenchmarkSettings, out: Path | None,
+    prices: dict | None = None, query_latency: float | None = None, concurrency: int = 1,
+) -> None:  # fmt: skip
+    """`--dry-run`: the work a benchmark would do (after what `out` holds), its tokens, cost
+    and time."""
     from icpi.experiments import estimate_run
 
-    with console.status("timing a rollout of each task ..."):
-        dry = estimate_run(plans, instances=list(settings.seeds), iterations=settings.iterations,
-                           models=list(settings.models), out=out)  # fmt: skip
+    with console.status("timing a rollout of each task, counting the prompts' tokens ..."):
+        dry = estimate_run(plans, instances=settings.seeds, iterations=settings.iterations,
+                           models=list(settings.models), out=out, prices=prices,
+                           query_latency=query_latency, concurrency=concurrency)  # fmt: skip
     console.print(dry.table)
+    if dry.method_table is not None:
+        console.print(dry.method_table)
     for line in dry.sources:
         say(line)
     for note in dry.notes:
@@ -351,13 +416,17 @@ def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path
 
 
 @app.command("report")
-def report_command(results: RunResults, out: ReportOut = None) -> None:
-    """Print Table 1 (final best cost, mean (std)), and Table 2 when the run holds ICPI
-    ablations; save them (markdown, CSV, LaTeX) with the convergence plots."""
+def report_command(
+    results: RunResults, out: ReportOut = None, price: Prices = None, prices: PricesFile = None
+) -> None:
+    """Print Table 1 (final best cost, mean (std)), Table 2 when the run holds ICPI
+    ablations, and the LLM queries, tokens and cost per method and model; save them
+    (markdown, CSV, LaTeX) with the convergence plots."""
+    from icpi.experiments import gather_prices
     from icpi.report import write_report
 
     with user_errors():
-        print_report(*write_report(results, out))
+        print_report(*write_report(results, out, gather_prices(price or (), prices)))
 
 
 def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None:
@@ -371,12 +440,22 @@ def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None
     say("saved: " + ", ".join(str(f) for f in files.all()))
 
 
-def print_results(folder: Path) -> None:
-    """Where a finished run's records are, and its report."""
+def print_results(folder: Path, prices: dict | None = None) -> None:
+    """Where a finished run's records are, and its report (costs at `prices`)."""
     from icpi.report import write_report
 
     say(f"results: {folder / 'results.jsonl'}")
-    print_report(*write_report(folder))
+    print_report(*write_report(folder, prices=prices))
+
+
+@app.command("repair")
+def repair_command(results: Annotated[Path, Arg(help="A run folder.")]) -> None:
+    """Make a run folder that two runs wrote at once resumable: keep the first record of each
+    iteration, move the others aside into a file it names (nothing is deleted)."""
+    from icpi.experiments import repair_run
+
+    with user_errors():
+        say(repair_run(results).summary)
 
 
 @figure_app.command("qualitative")
@@ -488,6 +567,8 @@ def improve_command(
     model: Model = None,
     dataset: Dataset = None,
     seed: Annotated[int, Opt(help="Instance seed (the goal's, if --goal is not given).")] = 0,
+    reexecute_unfinished: ReexecuteUnfinished = False,
+    skip_unfinished: SkipUnfinished = False,
 ) -> None:
     """One live episode on a real (or simulated) system, printed as it happens; resumable."""
     import numpy as np
@@ -506,9 +587,10 @@ def improve_command(
             f"improve: task {task}, goal {goal_now} {plan.task.cost_unit}, method {method}, "
             f"K={iterations}, folder {folder}"
         )
+        unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(ex.episode_stops(folder)), ex.LiveEpisode(plan.task) as live:
             ex.run_benchmark([plan], instances=[seed], iterations=iterations, out=folder,
-                             progress=live)  # fmt: skip
+                             progress=live, unfinished=unfinished, notify=say)  # fmt: skip
         print_results(folder)
 
 
@@ -523,10 +605,11 @@ def dataset_collect_command(
     seed: Annotated[int, Opt(help="Seed of the guides' and alternatives' draws.")] = 0,
     executor_timeout: ExecutorTimeout = None,
     in_goal_region: KeepInGoalRegion = False,
+    reexecute_unfinished: ReexecuteUnfinished = False,
+    skip_unfinished: SkipUnfinished = False,
 ) -> None:
     """Gather a hindsight dataset on the hardware, journaled as it happens; resumable."""
     from icpi import experiments as ex
-    from icpi.data import build_hindsight
 
     with user_errors():
         the_task, settings = ex.prepare_collection(
@@ -538,10 +621,13 @@ def dataset_collect_command(
             f"collect: task {task}, {guides} guides x {alternatives} alternatives = "
             f"{guides * (alternatives + 1)} executions; journal {journal}"
         )
+        unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
         with reported_stops(ex.collection_stops(journal)):
-            show = ex.collection_printer(the_task, say)
-            built = build_hindsight(the_task, settings, journal=journal, on_rollout=show)
-        stats, saved = built.meta["stats"], built.save(out)
+            built, saved = ex.collect_dataset(
+                the_task, settings, journal=journal, out=out, notify=say,
+                on_rollout=ex.collection_printer(the_task, say), on_unfinished=unfinished,
+            )  # fmt: skip
+        stats = built.meta["stats"]
         say(
             f"{len(built)} examples ({stats['executions']} executed now, "
             f"{stats['reused_from_journal']} from the journal) -> {saved}"

@@ -18,10 +18,12 @@ from icpi.llm.cache import (
     CACHE_FILE,
     CachedModel,
     CacheError,
+    CacheWarning,
     ResponseCache,
     cache_info,
     clear_cache,
     default_cache_dir,
+    reply_checksum,
     request_key,
 )
 from icpi.llm.openai_compat import OpenAICompatible
@@ -75,10 +77,11 @@ def test_a_second_ask_is_served_from_disk_and_survives_a_new_process_object(tmp_
     model = CachedModel(inner, ResponseCache(tmp_path))
     first = model.generate(REQUEST)
     assert first == Completion("reply 1 to INPUTS;", cached=False, timings={"prompt_n": 3})
-    assert model.generate(replace(REQUEST, seed=99)) == Completion("reply 1 to INPUTS;", True)
-    again = CachedModel(CountingModel(), ResponseCache(tmp_path))
-    assert again.generate(REQUEST) == Completion("reply 1 to INPUTS;", cached=True)
-    assert inner.calls == 1 and again.model.calls == 0
+    served = model.generate(replace(REQUEST, seed=99))
+    assert (served.text, served.cached, served.timings) == ("reply 1 to INPUTS;", True, None)
+    again = CachedModel(CountingModel(), ResponseCache(tmp_path)).generate(REQUEST)
+    assert (again.text, again.cached) == ("reply 1 to INPUTS;", True)
+    assert inner.calls == 1
     assert model.name == "counting" and model.accepts_grammar
     assert model.complete("INPUTS;") == "reply 1 to INPUTS;"  # complete goes through generate
 
@@ -106,11 +109,11 @@ def test_the_cache_never_stores_an_api_key_a_header_or_url_credentials(tmp_path)
     assert server.requests[0]["auth"]  # credentials were sent ...
     assert len(server.requests) == 1
     stored = b"".join(p.read_bytes() for p in tmp_path.iterdir() if p.is_file())
-    for secret in (b"SECRET", b"alice", b"Bearer", b"Authorization", b"token"):
+    for secret in (b"SECRET", b"alice", b"Bearer", b"Authorization", b"token="):
         assert secret not in stored  # ... and never stored
     assert "SECRET" not in backend.name and "alice" not in backend.name
     (model_name,) = cache_info(tmp_path).by_model
-    assert model_name == f"openai:gemma@{server.url}"
+    assert model_name == f"openai-text:gemma@{server.url}"
 
 
 def test_info_counts_by_model_and_clear_empties(tmp_path):
@@ -160,11 +163,11 @@ def test_the_default_directory_follows_the_environment(tmp_path, monkeypatch):
 def test_make_model_wraps_a_backend_in_the_cache_only_when_asked(tmp_path):
     server = FakeServer()
     try:
-        spec = f"openai:gemma@{server.url}"
+        spec = f"openai-text:gemma@{server.url}"
         assert isinstance(make_model(spec), OpenAICompatible)
         cached = make_model(spec, cache=tmp_path)
         assert isinstance(cached, CachedModel) and cached.cache.directory == tmp_path
-        assert cached.name == f"openai:gemma@{server.url}"
+        assert cached.name == f"openai-text:gemma@{server.url}"
     finally:
         server.close()
 
@@ -217,3 +220,146 @@ def test_several_processes_writing_at_once_agree_on_every_reply(tmp_path):
         assert len(answers) == 1  # the first reply stored wins, and everybody returns it
         (answer,) = answers
         assert answer.endswith(f":{i}") and answer.split(":")[0] in {"p0", "p1", "p2", "p3"}
+
+
+def test_a_runaway_reply_is_cut_to_the_maximum_before_it_is_stored(tmp_path):
+    from icpi.llm.base import MAX_REPLY_CHARS
+
+    class Runaway(LanguageModel):
+        name = "runaway"
+
+        def generate(self, request):
+            return Completion(text="0.1 0.2 0.3" + " " * (3 * 1024 * 1024))
+
+    model = CachedModel(Runaway(), ResponseCache(tmp_path))
+    fresh = model.generate(REQUEST)
+    assert len(fresh.text) == MAX_REPLY_CHARS and fresh.truncated_from == 3 * 1024 * 1024 + 11
+    assert len(model.generate(REQUEST).text) == MAX_REPLY_CHARS
+    assert cache_info(tmp_path).size_bytes < 1024 * 1024
+
+
+def test_a_changed_reply_is_dropped_with_one_warning_line(tmp_path):
+    inner = CountingModel()
+    model = CachedModel(inner, ResponseCache(tmp_path))
+    model.generate(REQUEST)
+    with sqlite3.connect(tmp_path / CACHE_FILE) as db:
+        db.execute("UPDATE replies SET reply = '-0.999'")
+    with pytest.warns(CacheWarning, match="does not match its checksum") as caught:
+        again = model.generate(REQUEST)
+    assert again.text == "reply 2 to INPUTS;" and not again.cached and inner.calls == 2
+    assert "\n" not in str(caught[0].message)
+    assert model.generate(REQUEST).cached  # the fresh reply is stored again
+
+
+def test_a_busy_cache_is_busy_not_corrupt(tmp_path):
+    ResponseCache(tmp_path).close()
+    holder = sqlite3.connect(tmp_path / CACHE_FILE, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        with pytest.raises(CacheError, match="another process holds its write lock") as caught:
+            ResponseCache(tmp_path, busy_timeout_s=0.2)
+        assert caught.value.kind == "busy" and "icpi cache clear" not in str(caught.value)
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+
+
+# ----------------------------------------------------------------------------- chat and format
+
+
+def format1_key(identity, request):
+    """The key as icpi computed it before chat existed (cache format 1)."""
+    import hashlib
+
+    greedy = request.temperature <= 0
+    payload = {
+        "format": 1,
+        "model": identity,
+        "prompt": request.prompt,
+        "stop": list(request.stop),
+        "max_tokens": int(request.max_tokens),
+        "temperature": 0.0 if greedy else float(request.temperature),
+        "seed": 0 if greedy else int(request.seed),
+        "grammar": request.grammar,
+    }
+    text = json.dumps(payload, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_chat_keys_hold_the_api_and_the_messages_and_raw_keys_are_unchanged():
+    raw = request_key(IDENTITY, REQUEST)
+    assert raw == format1_key(IDENTITY, REQUEST)  # replies cached before chat stay valid
+    user = [{"role": "user", "content": REQUEST.prompt}]
+    chat = request_key(IDENTITY, REQUEST, api="chat", messages=user)
+    system = [{"role": "system", "content": "Be brief."}, *user]
+    keys = {raw, chat, request_key(IDENTITY, REQUEST, api="chat", messages=system)}
+    assert len(keys) == 3
+    with pytest.raises(CacheError, match="needs the messages"):
+        request_key(IDENTITY, REQUEST, api="chat")
+
+
+def test_a_chat_rerun_is_served_from_the_cache_with_its_details(tmp_path):
+    server = FakeServer()
+    try:
+        spec = f"openai:gemma@{server.url}"
+        first = make_model(spec, cache=tmp_path, retries=0).generate(REQUEST)
+        again = make_model(spec, cache=tmp_path, retries=0).generate(REQUEST)
+        other = make_model(spec, cache=tmp_path, retries=0, system="Be brief.").generate(REQUEST)
+        raw = make_model(f"openai-text:gemma@{server.url}", cache=tmp_path).generate(REQUEST)
+    finally:
+        server.close()
+    posts = [r for r in server.requests if r.get("method") != "GET"]
+    assert [r["path"] for r in posts] == ["/v1/chat/completions"] * 2 + ["/v1/completions"]
+    assert first.cached is False and again.cached is True and other.cached is False
+    assert raw.cached is False  # the same prompt through the other API is another question
+    assert again.text == first.text and again.usage == first.usage
+    assert again.finish_reason == "stop" and again.system_fingerprint == "fp_fake"
+    assert again.request == first.request and again.request["messages"][0]["role"] == "user"
+    assert again.api == "chat" and again.timings is None
+    assert cache_info(tmp_path).entries == 3
+
+
+def test_a_format1_cache_is_migrated_and_its_replies_still_served(tmp_path):
+    path = tmp_path / CACHE_FILE
+    with sqlite3.connect(path) as db:  # the layout icpi wrote before chat existed
+        db.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        db.execute("INSERT INTO meta VALUES ('format', '1')")
+        db.execute(
+            "CREATE TABLE replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
+            "reply TEXT NOT NULL, created TEXT NOT NULL)"
+        )
+        key = format1_key(CountingModel().cache_identity(), REQUEST)
+        db.execute("INSERT INTO replies VALUES (?, 'counting', 'old reply', 'then')", (key,))
+    inner = CountingModel()
+    served = CachedModel(inner, ResponseCache(tmp_path)).generate(REQUEST)
+    assert (served.text, served.cached, served.usage) == ("old reply", True, None)
+    assert inner.calls == 0
+    with sqlite3.connect(path) as db:
+        assert db.execute("SELECT value FROM meta").fetchone() == ("3",)
+        columns = [row[1] for row in db.execute("PRAGMA table_info(replies)")]
+        (checksum,) = db.execute("SELECT checksum FROM replies").fetchone()
+    assert columns == ["key", "model", "reply", "created", "details", "checksum", "truncated_from"]
+    assert checksum == reply_checksum(key, "old reply", None)  # checksummed as it was
+    ResponseCache(tmp_path).close()  # opening a migrated file again changes nothing
+    fresh = CachedModel(inner, ResponseCache(tmp_path)).generate(replace(REQUEST, prompt="new"))
+    assert fresh.cached is False and inner.calls == 1
+
+
+def test_a_format2_cache_is_migrated_and_its_details_checksummed(tmp_path):
+    path = tmp_path / CACHE_FILE
+    details = '{"finish_reason": "stop", "system_fingerprint": null, "usage": null}'
+    with sqlite3.connect(path) as db:  # the layout icpi wrote before checksums
+        db.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        db.execute("INSERT INTO meta VALUES ('format', '2')")
+        db.execute("CREATE TABLE replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
+                   "reply TEXT NOT NULL, created TEXT NOT NULL, details TEXT)")  # fmt: skip
+        key = request_key(CountingModel().cache_identity(), REQUEST)
+        db.execute("INSERT INTO replies VALUES (?, 'counting', 'old', 'then', ?)", (key, details))
+    served = CachedModel(CountingModel(), ResponseCache(tmp_path)).generate(REQUEST)
+    assert (served.text, served.finish_reason) == ("old", "stop")
+    with sqlite3.connect(path) as db:  # a changed detail fails the checksum like a reply
+        db.execute('UPDATE replies SET details = \'{"finish_reason": "length"}\'')
+    with pytest.warns(CacheWarning):
+        assert CachedModel(CountingModel(), ResponseCache(tmp_path)).generate(REQUEST).text == (
+            "reply 1 to INPUTS;"
+        )

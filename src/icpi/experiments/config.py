@@ -16,6 +16,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from icpi.errors import storage_error
 from icpi.experiments.plans import RunnerError, TaskPlan
 from icpi.experiments.store import (
     FORMAT,
@@ -73,6 +74,8 @@ def make_config(
         "models": models,
         "options": options,
         "constrain": _constrain(plans),
+        "system": _shared_option(plans, "system", None),
+        "omit_params": sorted(_shared_option(plans, "omit", ()) or ()),
         "theta_0": {
             plan.task.name: [float(v) for v in plan.theta_0]
             for plan in plans
@@ -86,9 +89,22 @@ def make_config(
             plan.task.name: str(plan.dataset_file) if plan.dataset_file else None for plan in plans
         },
         "cost_units": {plan.task.name: str(plan.task.cost_unit) for plan in plans},
+        "cache": _cache_dir(plans),
         "created": utc_now(),
         "format": FORMAT,
     }
+
+
+def _cache_dir(plans: Sequence[TaskPlan]) -> str | None:
+    """The response cache directory the run's models use (None: no model, or no cache)."""
+    from icpi.llm import default_cache_dir
+
+    if not any(m.uses_llm for p in plans for m in p.methods.values()):
+        return None
+    option = next((p.model_options.get("cache") for p in plans if p.model_options), None)
+    if option is False or option is None:
+        return None
+    return str(default_cache_dir() if option is True else Path(option))
 
 
 def _constrain(plans: Sequence[TaskPlan]) -> str:
@@ -102,6 +118,17 @@ def _constrain(plans: Sequence[TaskPlan]) -> str:
     if len(values) != 1:
         raise RunnerError(f"the plans of one run disagree on constrain: {sorted(values)}")
     return values.pop()
+
+
+def _shared_option(plans: Sequence[TaskPlan], name: str, default: Any) -> Any:
+    """A ``make_model`` option every plan shares (`default` when none gives it)."""
+    values = {
+        repr(p.model_options.get(name, default)): p.model_options.get(name, default) for p in plans
+    }
+    if len(values) > 1:
+        raise RunnerError(f"the plans of one run disagree on {name}: {sorted(values)}")
+    value = next(iter(values.values()), default)
+    return list(value) if isinstance(value, tuple | list | set | frozenset) else value
 
 
 def config_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
@@ -128,7 +155,10 @@ def prepare_folder(out: str | Path, config: Mapping[str, Any]) -> Path:
                 f"{out} holds {RESULTS_FILE} but no config.json; refusing to append to results "
                 "of unknown settings; choose another --out"
             )
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise storage_error(exc, out, "nothing was written") from None
         write_config(out, config)
         return out
     differing = config_differences(old, config)

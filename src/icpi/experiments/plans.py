@@ -22,10 +22,13 @@ import numpy as np
 from icpi.data.dataset import ImprovementDataset
 from icpi.errors import InputError
 from icpi.methods.base import Method
-from icpi.tasks.base import SAME_TASK_TOLERANCE, Task, same_task
+from icpi.tasks.base import SAME_TASK_TOLERANCE, Task, TaskError, same_task
 
 #: (method registry name, model spec or None): one method of a plan
 MethodKey = tuple[str, "str | None"]
+#: the most held-out instances one run may hold (``--instances``; the paper uses 100): each
+#: is an episode per method, listed in config.json
+MAX_INSTANCES = 100_000
 
 
 class RunnerError(InputError):
@@ -116,7 +119,8 @@ def check_start(task: Task, theta: object) -> np.ndarray:
 def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iterations: int) -> None:
     """Refuse bad N, K, evaluation seeds that the dataset was built from, and evaluation
     instances that are the same task as a training instance of the dataset under another
-    seed (`held_out_conflicts`)."""
+    seed (`held_out_conflicts`). `instances` may be a range: nothing is listed, ``--dry-run``
+    and a run check alike."""
     if not plans:
         raise RunnerError("no task to run; give at least one task")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)):
@@ -125,17 +129,28 @@ def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iteration
         raise RunnerError(f"iterations must be >= 1, got {iterations}")
     if len(instances) == 0:
         raise RunnerError("instances must hold at least one seed")
-    for seed in instances:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise RunnerError(f"instance seeds must be non-negative integers, got {seed!r}")
-    if len(set(instances)) != len(instances):
-        raise RunnerError(f"instance seeds must be distinct, got {list(instances)}")
+    if len(instances) > MAX_INSTANCES:
+        raise RunnerError(
+            f"--instances {len(instances)} is more than the {MAX_INSTANCES:,} held-out "
+            "instances one run may hold"
+        )
+    if isinstance(instances, range):  # distinct integers; only the first may be negative
+        if instances.step != 1 or instances.start < 0:
+            raise RunnerError(f"instance seeds must be non-negative integers, got {instances}")
+        members: range | set[int] = instances
+    else:
+        for seed in instances:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise RunnerError(f"instance seeds must be non-negative integers, got {seed!r}")
+        members = {int(s) for s in instances}
+        if len(members) != len(instances):
+            raise RunnerError(f"instance seeds must be distinct, got {list(instances)[:20]}")
     for plan in plans:
         if not plan.methods:
             raise RunnerError(f"no method to run on task {plan.task.name!r}")
         if plan.dataset is None:
             continue
-        overlap = sorted(set(int(s) for s in instances) & plan.dataset.training_seeds)
+        overlap = sorted(s for s in plan.dataset.training_seeds if s in members)
         if overlap:
             shown = ", ".join(map(str, overlap[:10])) + (" ..." if len(overlap) > 10 else "")
             free = max(plan.dataset.training_seeds) + 1
@@ -178,14 +193,16 @@ def training_tasks(task: Task, dataset: ImprovementDataset) -> list[tuple[int, d
             if instance.goal is not None and _close(instance.goal, goal):
                 found.append((seed, instance.task_parameters()))
                 continue
-            make = getattr(task, "instance", None)
-            if make is None:
+            try:
+                relabelled = task.instance(goal, seed=seed)
+            except TaskError as error:
                 raise RunnerError(
                     f"the dataset of task {task.name!r} records goal {goal.tolist()} for training "
                     f"seed {seed}, but task.sample({seed}) has goal {instance.goal} and the task "
-                    "cannot build an instance with a given goal (task.instance(goal, seed=...))"
-                )
-            found.append((seed, make(goal, seed=seed).task_parameters()))
+                    f"cannot build an instance with a given goal (task.instance(goal, seed=...)): "
+                    f"{error}"
+                ) from error
+            found.append((seed, relabelled.task_parameters()))
     return found
 
 

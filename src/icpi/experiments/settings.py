@@ -21,7 +21,7 @@ from typing import Any
 
 from icpi.errors import InputError
 from icpi.experiments import presets
-from icpi.experiments.plans import PlanRequest
+from icpi.experiments.plans import MAX_INSTANCES, PlanRequest
 from icpi.experiments.pools import Pool, SerialPool
 from icpi.experiments.store import read_config
 from icpi.tasks.base import Task
@@ -87,7 +87,9 @@ class BenchmarkSettings:
     tasks: tuple[str, ...]
     #: None: every registered method
     methods: tuple[str, ...] | None
-    seeds: tuple[int, ...]
+    #: the held-out instances' seeds: a range (``--first-instance``, ``--instances``) or the
+    #: resumed run's
+    seeds: Sequence[int]
     iterations: int
     models: tuple[str, ...]
     #: method name -> {option: value}, parsed (or the resumed run's)
@@ -142,6 +144,8 @@ def resolve_benchmark(
     no_cache: bool = False,
     request_timeout: float | None = None,
     request_retries: int | None = None,
+    system: str | None = None,
+    omit_params: Sequence[str] = (),
     theta_0: Sequence[str] = (),
     notify: Callable[[str], None] = lambda message: None,
 ) -> BenchmarkSettings:
@@ -156,6 +160,11 @@ def resolve_benchmark(
     check_count("--instances", instances, 1)
     check_count("--iterations", iterations, 1)
     check_count("--first-instance", first_instance, 0)
+    if instances is not None and instances > MAX_INSTANCES:
+        raise InputError(
+            f"--instances {instances} is more than the {MAX_INSTANCES:,} held-out instances "
+            "one run may hold"
+        )
 
     method_names = list(methods) if methods else None
     task_names = list(tasks) if tasks else None
@@ -180,6 +189,8 @@ def resolve_benchmark(
         models = models or list(previous["models"])
         parsed = previous["options"] if not options else None
         constrain = constrain or previous["constrain"]
+        system = system if system is not None else previous["system"]
+        omit_params = list(omit_params) or list(previous["omit_params"])
         starts = previous["theta_0"] if not theta_0 else None
         files = previous["dataset_files"]
         datasets = datasets or [Path(p) for p in files.values() if p]
@@ -195,8 +206,8 @@ def resolve_benchmark(
         method_names = method_names or chosen.resolve_methods()
         models = models or list(chosen.models)
     instances = instances or DEFAULT_INSTANCES
-    if seeds is None:
-        seeds = list(range(first_instance, first_instance + instances))
+    if seeds is None:  # a range: never a list built from the user's numbers
+        seeds = range(first_instance, first_instance + instances)
     if parsed is None:
         run_methods = method_names if method_names is not None else icpi.methods.names()
         parsed = icpi.methods.parse_options(list(options), run_methods)
@@ -204,13 +215,21 @@ def resolve_benchmark(
             parsed = chosen.options_for(run_methods, parsed)
     if starts is None:
         starts = parse_starts(theta_0, task_names)
-    llm = model_options(constrain, cache, no_cache, request_timeout, request_retries)
+    models = list(models or [DEFAULT_MODEL])
+    llm = model_options(
+        constrain, cache, no_cache, request_timeout, request_retries, system, omit_params
+    )
+    if system is not None and not any(_api(m) == "chat" for m in models):
+        raise InputError(
+            f"--system is the system message of chat models (openai:MODEL); none of the models "
+            f"({', '.join(models)}) is asked through chat"
+        )
     return BenchmarkSettings(
         tasks=tuple(task_names),
         methods=tuple(method_names) if method_names is not None else None,
-        seeds=tuple(seeds),
+        seeds=seeds if isinstance(seeds, range) else tuple(seeds),
         iterations=iterations or DEFAULT_ITERATIONS,
-        models=tuple(models or [DEFAULT_MODEL]),
+        models=tuple(models),
         options=parsed,
         constrain=constrain,
         datasets=tuple(datasets),
@@ -220,15 +239,27 @@ def resolve_benchmark(
     )
 
 
+def _api(spec: str) -> str | None:
+    from icpi.llm import LLMError, spec_api
+
+    try:
+        return spec_api(spec)
+    except LLMError:
+        return None
+
+
 def model_options(
     constrain: str | None,
     cache: Path | None,
     no_cache: bool,
     timeout: float | None,
     retries: int | None,
+    system: str | None = None,
+    omit: Sequence[str] = (),
 ) -> dict[str, Any]:
-    """`icpi.llm.make_model`'s keywords from the benchmark's model options."""
-    from icpi.llm import CONSTRAIN_MODES, DEFAULT_CONSTRAIN
+    """`icpi.llm.make_model`'s keywords from the benchmark's model options (``--system``:
+    a chat system message; ``--omit-param``: request parameters never sent)."""
+    from icpi.llm import CONSTRAIN_MODES, DEFAULT_CONSTRAIN, OMITTABLE
 
     constrain = constrain if constrain is not None else DEFAULT_CONSTRAIN
     if constrain not in CONSTRAIN_MODES:
@@ -246,6 +277,16 @@ def model_options(
         chosen["timeout"] = timeout
     if retries is not None:
         chosen["retries"] = retries
+    unknown = sorted(set(omit) - set(OMITTABLE))
+    if unknown:
+        raise InputError(
+            f"--omit-param {unknown[0]!r} is not a parameter icpi sends; it may leave out "
+            f"{', '.join(OMITTABLE)}"
+        )
+    if system is not None:
+        chosen["system"] = str(system)
+    if omit:
+        chosen["omit"] = tuple(sorted(set(omit)))
     return chosen
 
 

@@ -4,11 +4,14 @@ A run folder holds
 
 * ``config.json`` -- what was asked for (written by :func:`icpi.experiments.config.make_config`;
   fields below). All keys but the informative ones (``created``, ``dataset_files``,
-  ``cost_units``, ``format``, ``executor``) must be equal for a run to be resumed.
+  ``cost_units``, ``format``, ``executor``, ``cache``) must be equal for a run to be resumed.
 * ``results.jsonl`` -- one JSON object per executed iteration (fields below), appended,
   flushed and fsynced as soon as the iteration is done, so a killed run loses at most the
   iterations in flight.
-* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`).
+* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`);
+* ``run.lock`` -- the lock the run writing the folder holds (:mod:`icpi.experiments.locks`);
+* ``executions.jsonl`` -- for a real system, every executor call's intent and outcome
+  (:mod:`icpi.experiments.executions`).
 
 Both files are checked on read against the schemas below (:data:`RECORD_SCHEMA`,
 :data:`CONFIG_SCHEMA`, the one place the formats are written down: the tables here are
@@ -17,14 +20,30 @@ key, a value of the wrong type, a line that is not a JSON object or a float that
 cannot hold (NaN) is one :class:`StoreError` naming the file, the line and the key. Keys the
 schema does not know are kept as they are.
 
-Formats. Format 2 (this version) gives each record the method's own request
-(``requested_theta``, ``clipped``) and, beside it, what the rollout was handed
-(``rollout_requested_theta``, ``rollout_clipped``). Format 1 (the first release) had only
-``requested_theta`` and ``clipped``, and they described the rollout's input; a format-1
-record is read as format 2 with the method's request taken from its ``proposal`` info
-(``requested_theta``, recorded by every method that clips its own request) when there is
-one. A format-1 config had one ``model`` instead of ``models`` and no ``options``. Old run
-folders are read (and resumed) through these rules; nothing is rewritten.
+Formats. Format 3 (this version) came with chat models and numerics fingerprints. The spec
+``openai:MODEL`` now selects the chat API and ``openai-text:MODEL`` raw completion, each record
+says which API its model was asked through (``api``) and its own format (``format``), and the
+config records the chat system message (``system``), the request parameters never sent
+(``omit_params``) and the start policies the run was given (``theta_0``, ``--theta0``). Each
+record also gives the numerics fingerprint of the process that executed
+its rollout (``numerics``, :func:`icpi.tasks.numerics.fingerprint`) and, on the first record an
+episode writes after it was replayed on other numerics, what the replay found (``replay``;
+docs/reproducibility.md). In formats 1 and 2 ``openai:MODEL`` was raw completion: their configs
+and records read it as ``openai-text:MODEL`` (and ``api`` as that spec selects), so an old
+folder resumes with the API it used and its report names it; they had no system message
+and omitted nothing, and started every task from its own ``theta_0`` (a config without
+``theta_0`` reads as {}); their records read with ``numerics`` and ``replay`` null: numerics
+unknown, so a resume compares their outcomes within the task's tolerance, as for any other
+numerics. Format 2 gave each record the method's own request (``requested_theta``,
+``clipped``) and, beside it, what the rollout was handed (``rollout_requested_theta``,
+``rollout_clipped``). Format 1 (the first release) had only ``requested_theta`` and
+``clipped``, and they described the rollout's input; a format-1 record is read with the
+method's request taken from its ``proposal`` info (``requested_theta``, recorded by every
+method that clips its own request) when there is one. A format-1 config had one ``model``
+instead of ``models`` and no ``options``. Old run folders are read (and resumed) through these
+rules, one format after the other; nothing is rewritten (records appended on resume are format
+3, and a reader tells them apart by their ``format`` key). A folder of format 3 is refused by an
+icpi that reads only formats 1-2.
 
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
 that was written, bit for bit (resume relies on this). The file is strict JSON: a
@@ -59,12 +78,15 @@ from typing import Any
 
 import numpy as np
 
-from icpi.errors import InputError
+from icpi.errors import InputError, storage_error, write_atomically
+from icpi.tasks.numerics import is_fingerprint
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.jsonl"
 #: the record and config format written by this version (see the module docstring)
-FORMAT = 2
+FORMAT = 3
+#: spec prefixes renamed in format 3: before it, ``openai:`` was raw completion
+RENAMED_SPEC_PREFIXES = {"openai:": "openai-text:"}
 
 
 class StoreError(InputError):
@@ -137,6 +159,8 @@ OBJECT_MAP = Kind("{str: object | null}", _dict_of(lambda x: x is None or isinst
 VECTOR_MAP = Kind("{str: [float]}", _dict_of(_list_of(_is_float)))
 OPTIONS = Kind("{str: {str: value}}", _dict_of(lambda x: isinstance(x, dict)))
 CONSTRAIN = Kind('"auto" | "on" | "off"', lambda v: v in ("auto", "on", "off"))
+API = Kind('"chat" | "completions"', lambda v: v in ("chat", "completions"))
+FINGERPRINT = Kind("{id: str, ...}", is_fingerprint)
 
 
 @dataclass(frozen=True)
@@ -219,6 +243,38 @@ RECORD_SCHEMA: tuple[Field, ...] = (
         since=2,
     ),
     Field("times", VECTOR | NULL, "the times of ``states`` (s), when they are kept", since=2),
+    Field(
+        "api",
+        API | NULL,
+        'the API the model was asked through: "chat" (``openai:``) or "completions" (raw: '
+        "``embedded``, ``openai-text:``); null for methods without a model (and models of a "
+        "custom factory, whose spec names no API)",
+        since=3,
+    ),
+    Field(
+        "format",
+        Kind("3", lambda v: _is_int(v) and v == 3),
+        "the record's format; absent before format 3 (a reader tells formats 1 and 2 apart by "
+        "their keys)",
+        since=3,
+    ),
+    Field(
+        "numerics",
+        FINGERPRINT | NULL,
+        "numerics fingerprint of the process that executed the rollout (``id``, CPU, SIMD, "
+        "libc, Python, numpy, BLAS kernels, MuJoCo, environment: "
+        ":func:`icpi.tasks.numerics.fingerprint`); null in a record of an older format",
+        since=3,
+    ),
+    Field(
+        "replay",
+        OBJECT | NULL,
+        "set on the first record after the episode's earlier records were re-executed on "
+        "other numerics than recorded them: ``iterations``, ``numerics`` (this process's id), "
+        "``recorded_numerics`` (their ids, null: unknown), ``identical`` (bit-identical ones), "
+        "``max_difference`` (cost, error), ``tolerance``, ``unit``; else null",
+        since=3,
+    ),
     Field("propose_s", SECONDS, "wall time of the proposal (s); 0 at iteration 0"),
     Field("rollout_s", SECONDS, "wall time of the rollout (s)"),
     Field("time", STR, "UTC ISO 8601 time the record was written"),
@@ -256,8 +312,22 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         VECTOR_MAP,
         "task -> the start policy of its episodes when the run gave one (``--theta0``); a task "
         "not listed starts from its own ``theta_0`` (the centre of its bounds); a folder "
-        "written before the key existed reads as {} (every task from its own)",
-        since=2,
+        "without the key (formats 1 and 2) reads as {} (every task from its own)",
+        since=3,
+        required=False,
+    ),
+    Field(
+        "system",
+        STR | NULL,
+        "the system message chat models get before every prompt (``--system``); null: none",
+        since=3,
+        required=False,
+    ),
+    Field(
+        "omit_params",
+        MAYBE_NAMES,
+        "request parameters never sent to endpoint models (``--omit-param``), sorted",
+        since=3,
         required=False,
     ),
     Field("instances", SEEDS, "seeds of the held-out instances"),
@@ -283,13 +353,20 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         since=2,
         required=False,
     ),
+    Field(
+        "cache",
+        STR | NULL,
+        "the response cache directory the run's models used (null: none); informative",
+        since=2,
+        required=False,
+    ),
     Field("created", STR, "UTC ISO 8601 time the run started (informative)"),
     Field("format", POSITIVE, "format of the folder's files (see above); informative", since=2),
 )
 
 #: config keys that are informative only: they may differ when a run is resumed
 INFORMATIVE_CONFIG_KEYS = frozenset(
-    {"created", "dataset_files", "cost_units", "format", "executor"}
+    {"created", "dataset_files", "cost_units", "format", "executor", "cache"}
 )
 
 
@@ -342,21 +419,65 @@ def check_fields(
 
 
 def record_format(record: Mapping[str, Any]) -> int:
-    """2 when a record holds any key that format 2 added, else 1."""
-    return FORMAT if any(f.since == 2 and f.name in record for f in RECORD_SCHEMA) else 1
+    """The newest format whose added keys the record holds (1 when it holds none); a record
+    of format 3 and later also says its format."""
+    return max((f.since for f in RECORD_SCHEMA if f.name in record), default=1)
 
 
 def check_record(where: str, record: Any) -> dict:
     """A record read from a file, checked against :data:`RECORD_SCHEMA` and given in the
-    current format (a format-1 record is upgraded, see the module docstring)."""
+    current format (an older record is upgraded, see the module docstring)."""
     if not isinstance(record, dict):
         raise StoreError(f"{where}: is not a JSON object but {type(record).__name__}")
     fmt = record_format(record)
     check_fields(where, record, RECORD_SCHEMA, fmt)
-    return _upgrade_record(record) if fmt == 1 else record
+    if fmt == 1:
+        record = _upgrade_record_1(record)
+    if fmt <= 2:
+        record = _upgrade_record_2(record)
+    return record
 
 
-def _upgrade_record(old: Mapping[str, Any]) -> dict:
+def model_api(spec: str | None) -> str | None:
+    """The API a model spec selects ("chat", "completions"); None without a model or for a
+    spec that names no API (a model built by a custom factory)."""
+    if spec is None:
+        return None
+    from icpi.llm import LLMError, spec_api
+
+    try:
+        return spec_api(spec)
+    except LLMError:
+        return None
+
+
+def renamed_spec(spec: str) -> str:
+    """A model spec of a format 1 or 2 folder in format 3 (``openai:`` -> ``openai-text:``)."""
+    for old, new in RENAMED_SPEC_PREFIXES.items():
+        if spec.startswith(old):
+            return new + spec[len(old) :]
+    return spec
+
+
+def _ordered(record: Mapping[str, Any]) -> dict:
+    """The schema's fields in the order written, then any others."""
+    ordered = {name: record[name] for name in RECORD_FIELDS}
+    return ordered | {k: v for k, v in record.items() if k not in ordered}
+
+
+def _upgrade_record_2(old: Mapping[str, Any]) -> dict:
+    """A format-2 record in format 3: every model of those formats was asked through raw
+    completion, and ``openai:`` named it; the numerics that made it are unknown, and it says
+    nothing about a replay."""
+    record = dict(old)
+    model = record.get("model")
+    record["model"] = renamed_spec(model) if isinstance(model, str) else model
+    record["api"] = model_api(record["model"])
+    record["format"] = FORMAT
+    return _ordered({**record, "numerics": None, "replay": None})
+
+
+def _upgrade_record_1(old: Mapping[str, Any]) -> dict:
     """A format-1 record in format 2: its ``requested_theta`` and ``clipped`` were what the
     rollout was handed; the method's request is in its proposal info when it clipped it."""
     record = dict(old)
@@ -371,8 +492,7 @@ def _upgrade_record(old: Mapping[str, Any]) -> dict:
     )
     record["states"] = None
     record["times"] = None
-    ordered = {name: record[name] for name in RECORD_FIELDS}
-    return ordered | {k: v for k, v in record.items() if k not in ordered}
+    return record
 
 
 def check_config(where: str, config: Any) -> dict:
@@ -396,11 +516,15 @@ def check_config(where: str, config: Any) -> dict:
             raise StoreError(f"{where}: key 'model' must be str | null, got {_shown(model)}")
         config = {k: v for k, v in config.items() if k != "model"}
         config |= {"format": 1, "models": [model] if model is not None else [], "options": {}}
-    check_fields(where, config, CONFIG_SCHEMA)
+    check_fields(where, config, CONFIG_SCHEMA, min(int(fmt), FORMAT))
     if "constrain" not in config:  # written before constrained decoding: no grammars were sent
         config = {**config, "constrain": "off"}
-    if "theta_0" not in config:  # written before start policies could be given: the tasks' own
-        config = {**config, "theta_0": {}}
+    if fmt <= 2:  # before chat: openai: was raw completion; no system message, nothing omitted
+        config = {**config, "models": [renamed_spec(m) for m in config["models"]]}
+    # theta_0 is checked whatever the format: a format-2 folder of a pre-release may hold it
+    check_fields(where, config, [f for f in CONFIG_SCHEMA if f.name == "theta_0"])
+    # absent keys: no system message, nothing omitted, every task from its own theta_0
+    config = {"system": None, "omit_params": [], "theta_0": {}, **config}
     return config
 
 
@@ -539,44 +663,67 @@ def read_results(results: str | Path) -> list[dict]:
 
 
 class ResultWriter:
-    """Appends records to a results file, each one checked, flushed and fsynced before
-    returning."""
+    """Appends records to a results file, each one checked, written whole, flushed and
+    fsynced before returning. A write that fails (a full disk) is cut back off the file and
+    raised as one `StorageError` line: the file then holds exactly the records before it."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._fh = None
+        self._fd: int | None = None
+        self.count = 0
+
+    def _kept(self) -> str:
+        return (
+            f"the {self.count} record(s) before it are kept; free space (or make the folder "
+            "writable) and resume"
+        )
 
     def open(self) -> list[dict]:
         """Open for appending; returns the records already there (cut-off line removed)."""
         existing: list[dict] = []
-        if self.path.exists():
-            result = _read(self.path)
-            existing = result.records
-            if result.dropped_last_line:
-                with open(self.path, "r+b") as fh:
-                    fh.truncate(result.good_bytes)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-        self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
+        try:
+            if self.path.exists():
+                result = _read(self.path)
+                existing = result.records
+                if result.dropped_last_line:
+                    with open(self.path, "r+b") as fh:
+                        fh.truncate(result.good_bytes)
+                        fh.flush()
+                        os.fsync(fh.fileno())
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise storage_error(exc, self.path, "nothing was written") from None
+        self.count = len(existing)
         return existing
 
     def write(self, record: Mapping[str, Any]) -> dict:
         """Append one record, checked against the schema first (a reader must accept it);
         returns it as a reader will see it."""
-        if self._fh is None:
+        if self._fd is None:
             raise RuntimeError("ResultWriter.write before open")
         line = dump_line(record)
         written = parse_line(line)
         check_fields(f"a record for {self.path}", written, RECORD_SCHEMA)
-        self._fh.write(line + "\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        data = (line + "\n").encode("utf-8")
+        size = os.fstat(self._fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self._fd, view) :]
+            os.fsync(self._fd)
+        except OSError as exc:
+            try:  # the file ends with the last whole record again
+                os.ftruncate(self._fd, size)
+            except OSError:  # pragma: no cover - a reader drops a cut-off last line anyway
+                pass
+            raise storage_error(exc, self.path, self._kept()) from None
+        self.count += 1
         return written
 
     def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
     def __enter__(self) -> ResultWriter:
         return self
@@ -586,17 +733,12 @@ class ResultWriter:
 
 
 def write_config(folder: str | Path, config: Mapping[str, Any]) -> Path:
-    """Write config.json atomically (temporary file, fsync, rename)."""
+    """Write config.json atomically (temporary file, fsync, rename; the temporary file is
+    removed when that fails)."""
     path = Path(folder) / CONFIG_FILE
     check_config(f"the config for {path}", to_jsonable(config))
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(to_jsonable(config), fh, indent=2, sort_keys=True, allow_nan=False)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
-    return path
+    text = json.dumps(to_jsonable(config), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return write_atomically(path, text, kept="nothing of the run was written")
 
 
 def read_config(folder: str | Path) -> dict | None:
@@ -627,20 +769,37 @@ def episode_key(record: Mapping[str, Any]) -> EpisodeKey:
     )
 
 
-def group_episodes(records: Iterable[Mapping[str, Any]]) -> dict[EpisodeKey, list[dict]]:
-    """Records grouped by episode, in iteration order, refusing duplicates and gaps."""
+def group_episodes(
+    records: Iterable[Mapping[str, Any]],
+    *,
+    iterations: int | None = None,
+    folder: str | Path | None = None,
+) -> dict[EpisodeKey, list[dict]]:
+    """Records grouped by episode, in iteration order, refusing duplicates and gaps.
+
+    `iterations` (K) and `folder` (the run folder) make the refusal exact: it names the
+    iterations an episode may hold (0..K) and the command that repairs the folder."""
     episodes: dict[EpisodeKey, list[dict]] = {}
     for record in records:
         episodes.setdefault(episode_key(record), []).append(dict(record))
     for (task, method, model, instance), recs in episodes.items():
         recs.sort(key=lambda r: int(r["iteration"]))
-        iterations = [int(r["iteration"]) for r in recs]
-        if iterations != list(range(len(recs))):
+        found = [int(r["iteration"]) for r in recs]
+        if found != list(range(len(recs))):
             shown = f" model={model!r}" if model is not None else ""
+            listed = ", ".join(map(str, found[:20])) + (", ..." if len(found) > 20 else "")
+            duplicated = len(set(found)) != len(found)
+            problem = "duplicated" if duplicated else "missing"
+            if iterations is not None:
+                expected = f"0..{iterations} at most (K = {iterations})"
+            else:
+                expected = "0, 1, 2, ..."
+            run = str(folder) if folder is not None else "RUN"
             raise StoreError(
                 f"episode task={task!r} method={method!r}{shown} instance={instance} has "
-                f"iterations {iterations}; expected 0..{len(recs) - 1} once each (duplicated "
-                "or missing records)"
+                f"iterations [{listed}]: {problem} records; expected {expected}, each once and "
+                f"in order (two runs wrote the folder at once?). `icpi repair {run}` keeps the "
+                "first record of each iteration and moves the others aside"
             )
     return episodes
 

@@ -159,6 +159,9 @@ class Summary:
     #: task -> the start policy its episodes were given (``--theta0``, config.json); a task not
     #: listed started from its own theta_0
     starts: dict[str, list[float]] = field(default_factory=dict)
+    #: LLM queries, tokens and cost per (method, model) (`icpi.report.usage.UsageRow`), filled
+    #: by `icpi.report.write_report`
+    usage: list = field(default_factory=list)
 
     def cell(self, row: Row, task: str) -> Cell | None:
         return self.cells.get((row, task))
@@ -295,7 +298,8 @@ def episodes_of(records: Sequence[Mapping[str, Any]], iterations: int) -> list[E
     """Classify every episode of the records as complete, failed or incomplete."""
     episodes = []
     for model, part in _by_model(records).items():
-        for (task, method, _, instance), recs in group_episodes(part).items():
+        grouped = group_episodes(part, iterations=iterations)
+        for (task, method, _, instance), recs in grouped.items():
             last = recs[-1]
             if last.get("failed"):
                 status = "failed"
