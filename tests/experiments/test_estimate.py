@@ -120,6 +120,21 @@ def test_a_method_that_does_not_resample_repeats_asks_once_per_proposal():
         assert lines[("fake-llm", "embedded")].queries_high == pytest.approx(4 * 4)
 
 
+@pytest.mark.parametrize("preset", ["paper", "ablations"])
+def test_the_paper_presets_dry_run_counts_one_query_per_proposal(preset):
+    from icpi.experiments.settings import resolve_benchmark
+
+    for given, rate in (((), 1.0), (("resample_repeats=true",), 1.3)):
+        settings = resolve_benchmark(preset=preset, tasks=["slide"], instances=2, options=given)
+        result = estimate.estimate(
+            settings.plan_request()(), instances=settings.seeds, iterations=settings.iterations,
+            models=list(settings.models), measure=False, tokens=False,
+        )  # fmt: skip
+        llm = [line for line in result.lines if line.model is not None]
+        assert llm and all(line.proposals == 2 * 20 for line in llm)
+        assert all(line.queries == pytest.approx(rate * line.proposals) for line in llm), given
+
+
 # --------------------------------------------------- tokens and cost, against a real run
 
 

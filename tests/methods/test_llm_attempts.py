@@ -159,8 +159,11 @@ def test_a_reply_that_repeats_an_executed_policy_is_resampled(name):
     stuck = method(name, ScriptedModel([repeat]), retries=2).propose(task, history, seed=2)
     assert stuck.info["repeats"] == [0, 1, 2] and stuck.info["fallback"] is True
     assert not any(np.array_equal(stuck.theta, r.theta) for r in history)
-    greedy = method(name, ScriptedModel([repeat]), resample_repeats=False)
-    np.testing.assert_allclose(greedy.propose(task, history, seed=2).theta, best, atol=5e-4)
+    # the paper's loop: the repeat is used, one query
+    once = ScriptedModel([repeat])
+    greedy = method(name, once, resample_repeats=False).propose(task, history, seed=2)
+    np.testing.assert_allclose(greedy.theta, best, atol=5e-4)
+    assert len(once.calls) == 1 and greedy.info["fallback"] is False
 
 
 @pytest.mark.parametrize("name", LLM_METHODS)
