@@ -165,3 +165,66 @@ def test_mujoco_imported_first_without_a_backend_is_explained() -> None:
     assert result.returncode != 0
     last = result.stderr.strip().splitlines()[-1]
     assert "MuJoCo was imported before icpi.tasks with MUJOCO_GL unset" in last
+
+
+def changed_centroid(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """(column, row) centroid of the pixels that differ, and that they are reddened."""
+    rows, cols = np.nonzero(np.any(before != after, axis=-1))
+    assert rows.size > 0, "nothing was drawn"
+    redder = after[rows, cols, 0].astype(int) - before[rows, cols, 0].astype(int)
+    assert np.median(redder) > 20  # mostly reddened (its rim may darken a few pixels)
+    return np.array([cols.mean(), rows.mean()])
+
+
+def test_a_goal_marker_is_drawn_where_it_is_and_changes_nothing_else(model) -> None:
+    from icpi.tasks.base import GoalMarker
+
+    data = mujoco.MjData(model)
+    data.qpos[:3] = [0.8, 0.8, 0.1]  # the red ball out of the way, in a corner
+    mujoco.mj_forward(model, data)
+    with Renderer(model, width=160, height=120) as renderer:
+        plain = renderer.render(data, "top").copy()
+        disc = renderer.render(data, "top", markers=[GoalMarker([0, 0, 0], 0.1, "disc")]).copy()
+        sphere = renderer.render(data, "top", markers=[GoalMarker([-0.4, 0.2, 0.3], 0.05,
+                                                                    "sphere")]).copy()  # fmt: skip
+    # the top camera looks straight down from 2 m with fovy 45: the origin is the centre
+    np.testing.assert_allclose(changed_centroid(plain, disc), [79.5, 59.5], atol=1.0)
+    # a sphere at (-0.4, 0.2) m, 1.7 m below the camera: left of and above the centre
+    column, row = changed_centroid(plain, sphere)
+    focal = 60 / np.tan(np.radians(22.5))  # pixels
+    np.testing.assert_allclose([column, row], [79.5 - focal * 0.4 / 1.7,
+                                               59.5 - focal * 0.2 / 1.7], atol=1.5)  # fmt: skip
+    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "goal") == -1  # not in the model
+    # the ball is where it was in every frame
+    np.testing.assert_allclose(red_centroid(disc), red_centroid(plain), atol=0.5)
+
+
+def test_a_fitted_view_frames_what_moves_from_the_named_cameras_direction() -> None:
+    from icpi.tasks.render import fit_view
+
+    far = SCENE.replace(
+        'pos="0 -2 0.1" xyaxes="1 0 0 0 0 1"', 'pos="0 -12 0.1" xyaxes="1 0 0 0 0 1"'
+    )
+    model = mujoco.MjModel.from_xml_string(far)
+    data = mujoco.MjData(model)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    states = []
+    for x in (-0.5, 0.0, 0.5):  # the ball at three places along x
+        data.qpos[:3] = [x, 0.0, 0.1]
+        mujoco.mj_forward(model, data)
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, state, spec)
+        states.append(state)
+    view = fit_view(model, np.array(states), "side", aspect=160 / 120)
+    assert view.azimuth == pytest.approx(90.0) and view.elevation == pytest.approx(0.0)
+    with Renderer(model, width=160, height=120) as renderer:
+        seen = []
+        for state in states:
+            frame = renderer.render_state(state, view)
+            seen.append(red_centroid(frame)[0])
+        named = red_centroid(renderer.render_state(states[2], "side"))[0]
+    # all three positions in view, spread over most of the frame's width, in order; the
+    # named camera 12 m away sees the ball near its centre
+    assert 0 < seen[0] < seen[1] < seen[2] < 160
+    assert seen[2] - seen[0] > 0.6 * 160
+    assert abs(named - 79.5) < 10

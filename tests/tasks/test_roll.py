@@ -265,7 +265,14 @@ def test_record_keeps_the_physics_for_rendering(task: roll.RollGoalTask) -> None
     recording = instance.record([0.0, 0.3, 0.8], rate=5.0)
     plain = instance.rollout([0.0, 0.3, 0.8])
     assert np.array_equal(recording.rollout.states, plain.states)
-    assert recording.camera == "overview" and recording.rate == 5.0
+    # renders look through the tracking camera, as the scene defines it: its pixels are s_t
+    assert recording.camera == "top" and not recording.fit_camera and recording.rate == 5.0
+    # the goal is drawn where the camera sees the goal pixel: a resting ball on it covers it
+    scene = task.simulation()
+    centre = recording.goal.position + [0.0, 0.0, scene.rest_height]
+    np.testing.assert_allclose(scene.camera.project(centre), instance.goal, atol=1e-9)
+    assert recording.goal.shape == "disc" and recording.goal.radius == roll.BALL_RADIUS
+    assert task.instance(None).goal_marker() is None
     np.testing.assert_allclose(np.diff(recording.times[:-1]), 0.2, atol=1e-9)
     assert recording.times[-1] == pytest.approx(plain.info["rest_time_s"])
     from icpi.tasks.render import Renderer

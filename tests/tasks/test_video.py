@@ -49,6 +49,37 @@ def test_a_recording_is_the_rollout_with_its_physics(name: str) -> None:
         instance.record(theta, rate=0.0)
 
 
+@pytest.mark.parametrize("name", ["slide", "slide-gc", "rope-swing", "rope-swing-gc"])
+def test_the_goal_marker_stands_where_the_state_reaches_the_goal(name: str) -> None:
+    # world position of the tracked point at s_t, minus the marker: the error e = s_t - tau_g
+    task = icpi.tasks.make(name)
+    instance = task.sample(2)
+    theta = task.theta_min + 0.55 * task.space.width
+    recording = instance.record(theta, rate=100.0)
+    marker, rollout = recording.goal, recording.rollout
+    data = mujoco.MjData(recording.model)
+    full_physics = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    if name.startswith("slide"):
+        mujoco.mj_setState(recording.model, data, recording.states[-1], full_physics)
+        mujoco.mj_kinematics(recording.model, data)
+        puck = data.body("puck")
+        np.testing.assert_allclose(puck.xpos[:2] - marker.position[:2], rollout.error, atol=1e-9)
+        assert marker.shape == "disc" and marker.position[2] == 0.0  # on the table
+    else:
+        # the recorded frame nearest the closest approach, and the state logged at its time
+        row = int(np.argmin(np.abs(recording.times - rollout.info["t_star"])))
+        k = int(np.argmin(np.abs(rollout.times - recording.times[row])))
+        assert abs(rollout.times[k] - recording.times[row]) < 1e-6
+        mujoco.mj_setState(recording.model, data, recording.states[row], full_physics)
+        mujoco.mj_kinematics(recording.model, data)
+        tip = data.site("ur5e/rope_tip").xpos
+        np.testing.assert_allclose(
+            tip[1:] - marker.position[1:], rollout.states[k] - rollout.goal, atol=1e-9
+        )
+        assert abs(tip[0] - marker.position[0]) < 0.01  # the swing plane
+        assert marker.shape == "sphere"
+
+
 def test_an_mp4_plays_back_with_every_frame(slide_instance, tmp_path) -> None:
     out = tmp_path / "push.mp4"
     rendered = render_rollout(slide_instance, [0.0, 0.3, 0.6], out, width=W, height=H, fps=10)
@@ -125,6 +156,8 @@ def test_icpi_render_writes_the_file_and_says_what_it_did(tmp_path) -> None:
     assert result.exit_code == 0, result.output
     assert iio.imread(out).shape[:2] == (H, 3 * W)
     assert "3 frames" in result.output and "cost" in result.output
+    # the policy under its parameters' names and units
+    assert "theta: angle 0.1 rad, distance 0.3 m, duration 0.7 s" in " ".join(result.output.split())
     bad = CliRunner().invoke(app, [*args[:-1], "0.1,fast,0.7", "--out", str(out)])
     assert bad.exit_code == 1 and "'fast'" in bad.output
 

@@ -23,6 +23,7 @@ from icpi.tasks import render as _render
 _render.configure_gl()
 
 from icpi.tasks.base import (  # noqa: E402
+    GoalMarker,
     PolicySpace,
     Recording,
     Rollout,
@@ -35,6 +36,7 @@ from icpi.tasks.registry import TaskSpec, env_id, make, names, register, spec  #
 from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
+    "GoalMarker",
     "PolicySpace",
     "Recording",
     "Rollout",

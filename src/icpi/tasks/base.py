@@ -99,6 +99,27 @@ class Rollout:
     info: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class GoalMarker:
+    """How renders draw the goal tau_g in the scene (`TaskInstance.goal_marker`): a disc
+    lying on a surface (a goal on the table) or a sphere in the air (a goal the rope tip
+    passes), centred at `position` (world x, y, z, m) with radius `radius` (m)."""
+
+    position: np.ndarray
+    radius: float
+    shape: str = "disc"  #: "disc" | "sphere"
+
+    def __post_init__(self) -> None:
+        position = np.asarray(self.position, dtype=float).reshape(-1)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ValueError(f"a goal marker's position is a finite 3-D point, got {position}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"a goal marker's radius must be > 0 m, got {self.radius}")
+        if self.shape not in ("disc", "sphere"):
+            raise ValueError(f"a goal marker is a 'disc' or a 'sphere', got {self.shape!r}")
+        object.__setattr__(self, "position", position)
+
+
 @dataclass
 class Recording:
     """A rollout together with its full physics, for rendering (`TaskInstance.record`).
@@ -106,7 +127,9 @@ class Recording:
     `states` are full-physics state vectors (`mujoco.mj_getState` with mjSTATE_FULLPHYSICS,
     what `icpi.tasks.render.Renderer.render_state` takes) of the compiled `model`, sampled at
     `rate` Hz from the start of the rollout through its last state (included), at `times` (s);
-    `camera` names the scene's camera to render from. `rollout` is the same (bit for bit) as
+    `camera` names the scene's camera to render from, and `fit_camera` says whether renders
+    may re-aim it to frame the rollout tightly (`Task.fit_camera`); `goal` is how to draw the
+    goal (`TaskInstance.goal_marker`, None: not drawn). `rollout` is the same (bit for bit) as
     `rollout(theta)` would return.
     """
 
@@ -116,6 +139,8 @@ class Recording:
     times: np.ndarray  #: (F,) s
     camera: str
     rate: float  #: Hz
+    goal: GoalMarker | None = None
+    fit_camera: bool = True
 
 
 class TaskInstance(ABC):
@@ -136,6 +161,11 @@ class TaskInstance(ABC):
         Simulated tasks implement it; others refuse, naming the task.
         """
         raise TaskError(f"task {self.task.name!r} cannot record its rollouts for rendering")
+
+    def goal_marker(self) -> GoalMarker | None:
+        """Where the goal tau_g is in the rendered scene (world m), so that renders and the
+        qualitative figure draw it; None (the default): renders show no goal."""
+        return None
 
 
 class SimulatedInstance(TaskInstance):
@@ -181,6 +211,8 @@ class SimulatedInstance(TaskInstance):
             times=physics[picks, 0],
             camera=self.task.camera,
             rate=rate,
+            goal=self.goal_marker(),
+            fit_camera=self.task.fit_camera,
         )
 
 
@@ -247,6 +279,10 @@ class Task(ABC):
     #: the scene camera that rendering uses by default (`TaskInstance.record`, ``icpi render``,
     #: the qualitative figure)
     camera: str = "overview"
+    #: whether renders keep `camera`'s direction but re-aim and zoom it to frame what moves in
+    #: the rollout and the goal (`icpi.tasks.render.fit_view`); False: the camera exactly as
+    #: the scene defines it (a tracking camera whose pixels are the task's state)
+    fit_camera: bool = True
     #: names of the two state coordinates (s_t), for the qualitative figure's axes; None: the
     #: figure says "first / second coordinate"
     state_labels: tuple[str, str] | None = None

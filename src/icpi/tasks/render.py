@@ -28,6 +28,13 @@ A thin layer over `mujoco.Renderer` that adds what icpi needs from it:
   renderer still open at interpreter exit (with osmesa an unclosed renderer otherwise prints a
   harmless traceback at exit).
 
+* **Goal markers**: `render(..., markers=[GoalMarker])` draws each goal into the frame (a
+  translucent crimson disc on a surface or sphere in the air, with an opaque centre), added
+  to MuJoCo's scene after it is updated: it takes no part in the physics.
+* **Fitted views**: `fit_view` keeps a named camera's direction and field of view but aims
+  and zooms it to frame a rollout tightly (every body over the recorded states, and
+  the goal), so a small scene does not sit in a corner of a grey frame.
+
 Pixel convention of the returned frames: row 0 is the top of the image, column 0 its left
 (MuJoCo's Renderer flips OpenGL's bottom-up buffer); RGB, uint8.
 """
@@ -43,6 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from icpi.errors import InputError
+from icpi.tasks.base import GoalMarker
 
 if TYPE_CHECKING:  # mujoco is imported lazily: `configure_gl` must run before it is imported
     import mujoco
@@ -158,6 +166,65 @@ def camera_id(model: mujoco.MjModel, camera: str) -> int:
     return cid
 
 
+#: the goal markers' colour (RGBA): the crimson of the figures' goal star
+GOAL_RGBA = (0.86, 0.08, 0.24, 0.55)
+GOAL_CENTRE_RGBA = (0.86, 0.08, 0.24, 1.0)
+#: a disc marker's half-thickness, and how far above its surface it floats (m)
+DISC_HALF_HEIGHT = 0.001
+
+
+def fit_view(
+    model: mujoco.MjModel,
+    states: np.ndarray,
+    camera: str,
+    *,
+    points: np.ndarray | None = None,
+    aspect: float = 4 / 3,
+    margin: float = 1.12,
+    samples: int = 24,
+) -> mujoco.MjvCamera:
+    """A free camera looking the way the named `camera` looks, aimed and zoomed so that every
+    body and site of the model (their centres, in up to `samples` of the full-physics
+    `states`) and any extra world `points` (e.g. the goal) fit in a frame of `aspect` (width /
+    height), with `margin` (1.12: 12 % more than the tightest fit). Uses the model's
+    free-camera field of view (``visual/global/fovy``)."""
+    import mujoco
+
+    cid = camera_id(model, camera)
+    data = mujoco.MjData(model)
+    spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    picks = np.unique(np.linspace(0, len(states) - 1, min(samples, len(states))).astype(int))
+    moving = list(range(1, model.nbody))
+    found = []
+    for i in picks:
+        mujoco.mj_setState(model, data, states[i], spec)
+        mujoco.mj_kinematics(model, data)
+        found += [data.xpos[moving].copy(), data.site_xpos.copy()]
+    if picks.size:
+        mujoco.mj_camlight(model, data)
+    cloud = np.concatenate(found) if found else np.zeros((0, 3))
+    if points is not None:
+        cloud = np.concatenate([cloud, np.atleast_2d(np.asarray(points, dtype=float))])
+    frame = data.cam_xmat[cid].reshape(3, 3)  # columns: camera x (right), y (up), z (back)
+    right, up, forward = frame[:, 0], frame[:, 1], -frame[:, 2]
+    low, high = cloud.min(axis=0), cloud.max(axis=0)
+    lookat = (low + high) / 2
+    half = np.radians(float(model.vis.global_.fovy)) / 2
+    rel = cloud - lookat
+    depth = rel @ forward
+    need_up = np.abs(rel @ up) / np.tan(half)
+    need_right = np.abs(rel @ right) / (np.tan(half) * aspect)
+    distance = float(np.max(np.maximum(need_up, need_right) + depth)) * margin
+    view = mujoco.MjvCamera()
+    view.type = mujoco.mjtCamera.mjCAMERA_FREE
+    view.lookat[:] = lookat
+    view.distance = max(distance, 0.05)
+    view.azimuth = float(np.degrees(np.arctan2(forward[1], forward[0])))
+    view.elevation = float(np.degrees(np.arcsin(np.clip(forward[2], -1.0, 1.0))))
+    return view
+
+
 class Renderer:
     """An offscreen renderer of one compiled model at one image size (pixels).
 
@@ -201,25 +268,68 @@ class Renderer:
     def render(
         self,
         data: mujoco.MjData,
-        camera: str | None,
+        camera: str | mujoco.MjvCamera | None,
         *,
         out: np.ndarray | None = None,
+        markers: tuple[GoalMarker, ...] | list[GoalMarker] = (),
     ) -> np.ndarray:
-        """An RGB frame (height x width x 3, uint8) of `data` seen from camera `camera`."""
+        """An RGB frame (height x width x 3, uint8) of `data` seen from camera `camera` (a
+        named camera, a `fit_view`, or None: MuJoCo's free camera), with `markers` drawn."""
+        import mujoco
+
         self._check_open()
-        cam: int | str = -1 if camera is None else camera_id(self.model, camera)
+        cam: int | str | mujoco.MjvCamera
+        if camera is None:
+            cam = -1
+        elif isinstance(camera, mujoco.MjvCamera):
+            cam = camera
+        else:
+            cam = camera_id(self.model, camera)
         self._renderer.update_scene(data, camera=cam)
+        for marker in markers:
+            self._draw(marker)
         return self._renderer.render(out=out)
+
+    def _draw(self, marker: GoalMarker) -> None:
+        """Add `marker` to the updated scene: the translucent shape and an opaque centre."""
+        import mujoco
+
+        scene = self._renderer.scene
+        position = np.asarray(marker.position, dtype=float)
+        if marker.shape == "disc":
+            shapes = [
+                (mujoco.mjtGeom.mjGEOM_CYLINDER, [marker.radius, DISC_HALF_HEIGHT, 0.0],
+                 position + [0, 0, DISC_HALF_HEIGHT], GOAL_RGBA),
+                (mujoco.mjtGeom.mjGEOM_CYLINDER, [marker.radius / 4, 2 * DISC_HALF_HEIGHT, 0.0],
+                 position + [0, 0, 2 * DISC_HALF_HEIGHT], GOAL_CENTRE_RGBA),
+            ]  # fmt: skip
+        else:
+            shapes = [
+                (mujoco.mjtGeom.mjGEOM_SPHERE, [marker.radius, 0, 0], position, GOAL_RGBA),
+                (mujoco.mjtGeom.mjGEOM_SPHERE, [marker.radius / 4, 0, 0], position,
+                 GOAL_CENTRE_RGBA),
+            ]  # fmt: skip
+        for kind, size, pos, rgba in shapes:
+            if scene.ngeom >= scene.maxgeom:
+                return  # the scene is full: drawing the model comes first
+            mujoco.mjv_initGeom(
+                scene.geoms[scene.ngeom], kind, np.asarray(size, dtype=float),
+                np.asarray(pos, dtype=float), np.eye(3).ravel(),
+                np.asarray(rgba, dtype=np.float32),
+            )  # fmt: skip
+            scene.ngeom += 1
 
     def render_state(
         self,
         state: np.ndarray,
-        camera: str | None,
+        camera: str | mujoco.MjvCamera | None,
         *,
         spec: int | None = None,
         out: np.ndarray | None = None,
+        markers: tuple[GoalMarker, ...] | list[GoalMarker] = (),
     ) -> np.ndarray:
-        """Load full-physics `state` (layout `spec`, default mjSTATE_FULLPHYSICS), then render."""
+        """Load full-physics `state` (layout `spec`, default mjSTATE_FULLPHYSICS), then render
+        (`render`'s `camera` and `markers`)."""
         import mujoco
 
         self._check_open()
@@ -234,7 +344,7 @@ class Renderer:
         mujoco.mj_setState(self.model, self._data, state, spec)
         mujoco.mj_kinematics(self.model, self._data)
         mujoco.mj_camlight(self.model, self._data)
-        return self.render(self._data, camera, out=out)
+        return self.render(self._data, camera, out=out, markers=markers)
 
     def close(self) -> None:
         """Free the GL and render contexts; safe to call more than once."""

@@ -81,6 +81,7 @@ from icpi.tasks import sim
 from icpi.tasks.arms import panda
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
+    GoalMarker,
     Rollout,
     SimulatedInstance,
     SimulationError,
@@ -494,6 +495,16 @@ class RollInstance(SimulatedInstance):
     def physics_model(self) -> mujoco.MjModel:
         return self.task.simulation().model
 
+    def goal_marker(self) -> GoalMarker | None:
+        """The goal pixel as a disc on the cloth, where the `top` camera's ray through it
+        meets the plane of the resting ball's centre (so the ball covers the disc when it
+        stops on the goal); None for an instance without a goal."""
+        if self.goal is None:
+            return None
+        scene = self.task.simulation()
+        centre = scene.camera.unproject(self.goal, scene.rest_height)
+        return GoalMarker(centre - [0.0, 0.0, scene.rest_height], BALL_RADIUS, "disc")
+
     def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
         """The rollout of theta and its full-physics states (kept whether asked or not: the
         rest frame is rendered from them)."""
@@ -667,6 +678,9 @@ class RollGoalTask(Task):
     """
 
     name = "roll-gc"
+    #: renders and figures look through the tracking camera, whose pixels are the state
+    camera = CAMERA
+    fit_camera = False
     goal_conditioned = True
     tags = ("simulated", "goal-conditioned", "paper")
     space = POLICY_SPACE

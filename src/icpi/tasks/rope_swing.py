@@ -55,6 +55,7 @@ from icpi.tasks import sim
 from icpi.tasks.arms import ur5e
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
+    GoalMarker,
     PolicySpace,
     Rollout,
     SimulatedInstance,
@@ -109,6 +110,9 @@ POLICY_SPACE = PolicySpace(
 #: `rope-swing`'s hidden parameter ranges, m: IRP's 0.48 m rod and a 1 m rope, each +-30 %
 ROD_RANGE = (0.35, 0.65)
 ROPE_RANGE = (0.7, 1.3)
+#: radius of the goal's sphere in renders, m
+GOAL_MARKER_RADIUS = 0.05
+
 #: `rope-swing`'s fixed goal (Y, Z) in the swing plane, m: a point that a 4 x 5 x 5 theta sweep
 #: of each corner of the ranges passed within 1 cm (with different theta at each corner), in the
 #: widest region where that holds; brute force reaches it for every sampled instance (slow test)
@@ -349,6 +353,11 @@ class RopeSwingInstance(SimulatedInstance):
     and (compiled on first use) the simulation that executes its rollouts."""
 
     sim: RopeSwingSim
+
+    def goal_marker(self) -> GoalMarker:
+        """The goal as a sphere (radius `GOAL_MARKER_RADIUS`) at (Y, Z) = tau_g in the swing
+        plane x = `RopeSwingSim.plane_x`."""
+        return GoalMarker(np.array([self.sim.plane_x, *self.goal]), GOAL_MARKER_RADIUS, "sphere")
 
     def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
         requested, executed, clipped = self.task.space.check(theta)

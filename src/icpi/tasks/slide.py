@@ -104,6 +104,7 @@ from icpi.tasks import sim
 from icpi.tasks.arms import panda
 from icpi.tasks.base import (
     PREVIOUS_INTERACTIONS,
+    GoalMarker,
     Rollout,
     SimulatedInstance,
     SimulationError,
@@ -136,6 +137,9 @@ GC_APPROACH = 0.1
 #: the Panda's tool (written into arms/panda.xml by `python -m icpi.tasks.arms.generate`); its
 #: contact centre is aimed at the puck's mid-plane, so its tip stays 4 mm above the table
 TOOL = panda.Tool(radius=0.015, length=0.35, mass=0.6, contact_offset=0.006)
+
+#: radius of the goal's disc in renders, m (a small puck's)
+GOAL_MARKER_RADIUS = 0.025
 
 SLIDE_RADIUS = (0.025, 0.045)  #: m, uniform
 #: uniform; why these values: the module docstring, "Calibration"
@@ -425,6 +429,15 @@ class SlideInstance(SimulatedInstance):
     the simulation that executes its rollouts."""
 
     sim: SlideSim
+
+    def goal_marker(self) -> GoalMarker:
+        """The goal as a disc on the table (radius `GOAL_MARKER_RADIUS`), at table-plane tau_g
+        (the puck body's frame)."""
+        model = self.sim.model
+        origin = model.body("puck").pos
+        table = float(model.geom("table").pos[2])
+        x, y = origin[:2] + self.goal
+        return GoalMarker(np.array([x, y, table]), GOAL_MARKER_RADIUS, "disc")
 
     def execute(self, theta: object, keep_physics: bool = False) -> tuple[Rollout, np.ndarray]:
         requested, clipped, was_clipped = self.task.space.check(theta)

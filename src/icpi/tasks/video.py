@@ -6,8 +6,11 @@
 
 The rollout is executed once with `TaskInstance.record` (its full physics at the video's frame
 rate), and every recorded state is rendered by `icpi.tasks.render.Renderer` from the task's
-camera (``Task.camera``, "overview" in every scene file; any named camera of the scene with
-`camera=`). Defaults: 640 x 480 pixels and 30 frames per second of simulated time, so a
+camera (``Task.camera``: "overview" in every scene file, roll-gc's tracking camera "top"),
+aimed and zoomed to frame the rollout and its goal tightly where the task allows
+(``Task.fit_camera``; `icpi.tasks.render.fit_view`), with the goal drawn
+(``TaskInstance.goal_marker``). A camera named with `camera=` is used exactly as the scene
+defines it. Defaults: 640 x 480 pixels and 30 frames per second of simulated time, so a
 video plays in real time; a .png is `key_frames` (default 6) frames evenly spaced in time, side
 by side (width key_frames x 640, height 480). Videos go through imageio: .mp4 with its
 imageio-ffmpeg backend (H.264, yuv420p, so width and height must be even), .gif with Pillow
@@ -19,11 +22,15 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from icpi.tasks.base import Rollout, TaskInstance
-from icpi.tasks.render import Renderer, RenderError
+from icpi.tasks.base import PolicySpace, Recording, Rollout, TaskInstance
+from icpi.tasks.render import Renderer, RenderError, fit_view
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: output formats by file suffix
 FORMATS = (".mp4", ".gif", ".png")
@@ -42,14 +49,24 @@ class Rendered:
     times: np.ndarray  #: simulated time of each frame, s
     rollout: Rollout
 
-    def summary(self, unit: str) -> str:
-        """One line: the file, its frames, the simulated time, the executed theta (and the one
-        asked for, when it was clipped) and the cost in `unit`."""
+    def summary(self, unit: str, space: PolicySpace | None = None) -> str:
+        """One line: the file, its frames, the simulated time, the executed theta under the
+        parameters' names and units of `space` (and the one asked for, when it was clipped)
+        and the cost in `unit`."""
         rollout = self.rollout
-        asked = f" (clipped from {rollout.requested_theta.tolist()})" if rollout.clipped else ""
+
+        def named(theta: np.ndarray) -> str:
+            values = np.asarray(theta, dtype=float).tolist()
+            if space is None or space.dim != len(values):
+                return str(values)
+            return ", ".join(
+                f"{n} {v:g} {u}" for n, u, v in zip(space.names, space.units, values, strict=True)
+            )
+
+        asked = f" (clipped from {named(rollout.requested_theta)})" if rollout.clipped else ""
         return (
             f"{self.path}: {self.frames} frames of {self.size[0]}x{self.size[1]} px, "
-            f"{self.times[-1]:.2f} s simulated; theta {rollout.theta.tolist()}{asked}, "
+            f"{self.times[-1]:.2f} s simulated; theta: {named(rollout.theta)}{asked}; "
             f"cost {rollout.cost:.4f} {unit}"
         )
 
@@ -95,18 +112,35 @@ def render_rollout(
             f"cannot write {str(out)!r}: directory {str(out.parent)!r} does not exist"
         )
     recording = instance.record(theta, rate=fps)
-    camera = recording.camera if camera is None else camera
+    view = recording_view(recording, camera, aspect=width / height)
+    markers = [recording.goal] if recording.goal is not None else []
     picks = np.arange(len(recording.times))
     if kind == ".png":
         picks = np.unique(np.round(np.linspace(0, len(picks) - 1, int(key_frames))).astype(int))
     frames = np.empty((len(picks), height, width, 3), dtype=np.uint8)
     with Renderer(recording.model, width=width, height=height) as renderer:
         for done, index in enumerate(picks, start=1):
-            renderer.render_state(recording.states[index], camera, out=frames[done - 1])
+            renderer.render_state(
+                recording.states[index], view, out=frames[done - 1], markers=markers
+            )
             if progress is not None:
                 progress(done, len(picks))
     _write(out, kind, frames, recording.rate)
     return Rendered(out, len(frames), (width, height), recording.times[picks], recording.rollout)
+
+
+def recording_view(
+    recording: Recording, camera: str | None = None, *, aspect: float = 4 / 3
+) -> str | mujoco.MjvCamera:
+    """What to render a recording from: the named `camera` as it is; without one, the
+    recording's camera, fitted to the rollout and its goal when the task allows it."""
+    if camera is not None:
+        return camera
+    if not recording.fit_camera:
+        return recording.camera
+    goal = None if recording.goal is None else recording.goal.position
+    return fit_view(recording.model, recording.states, recording.camera, points=goal,
+                    aspect=aspect)  # fmt: skip
 
 
 def _write(path: Path, kind: str, frames: np.ndarray, fps: float) -> None:
