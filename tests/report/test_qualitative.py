@@ -173,3 +173,31 @@ def test_key_frames_include_the_moment_the_error_is_measured():
     rollout = types.SimpleNamespace(times=times, states=states, goal=goal, error=states[130] - goal)
     assert outcome_time(rollout) == pytest.approx(1.3)
     assert key_frame_times(rollout, 4) == pytest.approx([0.0, 1.3, 2.667, 4.0], abs=1e-3)
+
+
+def test_titles_use_the_tables_labels_and_name_the_parameters_with_units(run_folder, monkeypatch):
+    from matplotlib.figure import Figure
+
+    saved = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, path, **kw: saved.append((fig, path)))
+    qualitative_figure(run_folder, task="fake", instance=1, method="icpi", frames=Frames(),
+                       n_frames=2, fmt="svg")  # fmt: skip
+    ((fig, path),) = saved
+    assert path == run_folder / "qualitative-fake-icpi-1.svg"
+    titles = [ax.get_title(loc) for ax in fig.axes for loc in ("center", "left")]
+    text = " ".join(t for t in titles if t)
+    # "icpi" is registered here as "ICPI" (the method registry's label, as in the tables)
+    assert "fake, instance 1: ICPI (m), 6 iterations" in text
+    assert "first (theta_0): iteration 0" in text and "x 0.500 m, y 0.000 m" in text
+
+
+def test_the_figure_is_written_in_the_format_asked(run_folder, tmp_path):
+    for fmt, magic in (("pdf", b"%PDF"), ("svg", b"<?xml")):
+        path = qualitative_figure(run_folder, task="fake", instance=0, method="halfway",
+                                  frames=None, out=tmp_path / "q.png", fmt=fmt)  # fmt: skip
+        assert path == tmp_path / f"q.{fmt}" and path.read_bytes().startswith(magic)
+    from icpi.report.style import FormatError
+
+    with pytest.raises(FormatError, match=r"q.tiff'?: a figure's file name ends in .png, .pdf"):
+        qualitative_figure(run_folder, task="fake", instance=0, method="halfway", frames=None,
+                           out=tmp_path / "q.tiff")  # fmt: skip

@@ -79,6 +79,14 @@ def episode_finished(records: Sequence[Mapping[str, Any]], iterations: int) -> b
     return bool(last.get("failed")) or int(last["iteration"]) >= iterations
 
 
+def episode_status(records: Sequence[Mapping[str, Any]], iterations: int) -> str:
+    """ "failed" when the last rollout failed (it ended the episode), "complete" when
+    iteration K is recorded, else "incomplete" (the run stopped before the episode ended)."""
+    if records and records[-1].get("failed"):
+        return "failed"
+    return "complete" if episode_finished(records, iterations) else "incomplete"
+
+
 class RunningEpisode:
     """One (task, method, instance) episode: replays its records, then runs the rest."""
 

@@ -20,6 +20,10 @@ name                   method                                            dataset
 ``icpi-state-goal``    ICPI on [theta, s_t, tau_g] (Sec. 5.2 ablation)   yes      yes
 =====================  ================================================  =======  ===
 
+Colours and markers (every figure, every run): the Okabe-Ito colour-blind-safe palette, ICPI
+in vermillion with circles, the dataset baselines in blues, the LLM baselines in green and
+purple, random shooting grey.
+
 Tags: ``paper`` (Table 1's seven), ``quickstart`` (the quickstart preset: the baselines and
 ICPI, one LLM method, to stay within its time budget), ``ablation`` (Table 2's rows).
 """
@@ -69,6 +73,8 @@ __all__ = [
 
 register(
     "random-shooting",
+    color="#999999",
+    marker="x",
     label="Rand. Shooting",
     group="baseline",
     factory="icpi.methods.random_shooting:build",
@@ -77,6 +83,8 @@ register(
 )
 register(
     "bayes-opt",
+    color="#E69F00",
+    marker="s",
     label="Bayes Opt",
     group="baseline",
     factory="icpi.methods.bayes_opt:build",
@@ -84,6 +92,8 @@ register(
 )
 register(
     "knn-5",
+    color="#56B4E9",
+    marker="^",
     label="KNN-5",
     group="baseline",
     factory="icpi.methods.knn:build_knn_5",
@@ -92,6 +102,8 @@ register(
 )
 register(
     "lin-knn-20",
+    color="#0072B2",
+    marker="v",
     label="Lin. KNN-20",
     group="baseline",
     factory="icpi.methods.knn:build_lin_knn_20",
@@ -100,6 +112,8 @@ register(
 )
 register(
     "icsi",
+    color="#009E73",
+    marker="D",
     label="ICSI",
     group="llm-baseline",
     factory="icpi.methods.icsi:build",
@@ -109,6 +123,8 @@ register(
 )
 register(
     "in-weights",
+    color="#CC79A7",
+    marker="P",
     label="In-Weights",
     group="llm-baseline",
     factory="icpi.methods.in_weights:build",
@@ -118,6 +134,8 @@ register(
 )
 register(
     "icpi",
+    color="#D55E00",
+    marker="o",
     label="ICPI",
     group="icpi",
     factory="icpi.methods.icpi:build",
@@ -129,6 +147,8 @@ register(
 )
 register(
     "icpi-state-goal",
+    color="#000000",
+    marker="*",
     label="ICPI",
     group="icpi",
     factory="icpi.methods.icpi:build_state_goal",

@@ -3,7 +3,8 @@
 A registration states the registry name, the paper's display label, the Table 1 group,
 whether the method needs a policy-improvement dataset and whether it queries a language
 model, free tags (the presets select by them), Table 2's "Inputs" column for ICPI variants,
-the options the method accepts and the factory that builds it. ``names()``, the CLI, the
+the colour and marker of its lines in every figure, the options the method accepts and the
+factory that builds it. ``names()``, the CLI, the
 runner, the report's rows and labels and the presets all read it; nothing else declares a
 method.
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,6 +35,10 @@ GROUPS = ("baseline", "llm-baseline", "icpi")
 #: a factory builds the method for a task from a dataset (None for methods without one), a
 #: language model (None for methods without one) and the method's options as keywords
 Factory = Callable[..., Method]
+
+#: the marker names a registration may give (matplotlib's, all of them readable at 6 pt)
+MARKERS = ("o", "s", "^", "v", "<", ">", "D", "d", "P", "X", "*", "p", "h", "x", "+")
+_COLOR = re.compile(r"#[0-9a-fA-F]{6}")
 
 #: the types an option may have (what a config.json can hold)
 OPTION_TYPES = (int, float, bool, str)
@@ -145,6 +151,11 @@ class MethodSpec:
     inputs: str | None = None
     #: the keyword options the factory accepts, in the order `icpi methods` lists them
     options: tuple[MethodOption, ...] = ()
+    #: the colour of the method's lines in every figure, "#RRGGBB"; None: one picked from the
+    #: name (`icpi.report.style`), the same in every run
+    color: str | None = None
+    #: the marker of the method's lines (one of `MARKERS`); None: one picked from the name
+    marker: str | None = None
 
     def option(self, name: str) -> MethodOption:
         """The declared option `name`; an unknown name lists the accepted ones."""
@@ -200,14 +211,24 @@ def register(
     tags: Iterable[str] = (),
     inputs: str | None = None,
     options: Sequence[MethodOption] = (),
+    color: str | None = None,
+    marker: str | None = None,
 ) -> MethodSpec:
-    """Declare method `name` (its one registration); returns its spec."""
+    """Declare method `name` (its one registration); returns its spec.
+
+    `color` ("#RRGGBB") and `marker` (one of `MARKERS`) fix how the method is drawn in every
+    figure; left out, they are picked from the name, so they too stay the same in every run.
+    """
     if not name or name in _REGISTRY:
         raise ValueError(f"method {name!r} is empty or already registered")
     if ":" in name or "=" in name or "," in name:
         raise ValueError(f"method name {name!r} may not hold ':', '=' or ','")
     if group not in GROUPS:
         raise ValueError(f"group {group!r} of method {name!r} is not one of {GROUPS}")
+    if color is not None and not (isinstance(color, str) and _COLOR.fullmatch(color)):
+        raise ValueError(f"color {color!r} of method {name!r} is not '#RRGGBB'")
+    if marker is not None and marker not in MARKERS:
+        raise ValueError(f"marker {marker!r} of method {name!r} is not one of {' '.join(MARKERS)}")
     option_names = [o.name for o in options]
     if len(set(option_names)) != len(option_names):
         raise ValueError(f"method {name!r} declares an option twice: {option_names}")
@@ -221,6 +242,8 @@ def register(
         factory=factory,
         inputs=inputs,
         options=tuple(options),
+        color=color,
+        marker=marker,
     )
     _REGISTRY[name] = entry
     return entry

@@ -37,7 +37,8 @@ from matplotlib.figure import Figure
 
 from icpi.errors import InputError
 from icpi.experiments.store import to_jsonable
-from icpi.report.summary import Run, load_run, model_label, run_models
+from icpi.report.style import check_format, figure_path
+from icpi.report.summary import Run, display_name, load_run, run_models
 
 #: (frame times s, frames (H, W, 3) uint8) of `n` key frames of the rollout of `theta` on
 #: `instance`
@@ -185,9 +186,11 @@ def key_frame_times(rollout: Any, n: int) -> np.ndarray:
 def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, list]:
     """`n` key frames of the rollout of `theta`, evenly spaced in time, from the task's
     recording of it (`TaskInstance.record`: the compiled model and its full-physics states)
-    rendered with ``icpi.tasks.render`` from the recording's camera."""
+    rendered with ``icpi.tasks.render`` from the recording's camera, aimed at what the key
+    frames show and the goal where the task allows it (`Task.fit_camera`), with the goal
+    drawn (`TaskInstance.goal_marker`)."""
     from icpi.tasks import TaskError
-    from icpi.tasks.render import Renderer
+    from icpi.tasks.render import Renderer, fit_view
 
     try:
         recording = instance.record(theta)
@@ -197,15 +200,30 @@ def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, 
     keys = key_frame_times(recording.rollout, n)
     picks = np.unique([int(np.argmin(np.abs(times - t))) for t in keys])
     width, height = FRAME_SIZE
+    goal = recording.goal
+    view: Any = recording.camera
+    if recording.fit_camera:
+        at = None if goal is None else goal.position
+        view = fit_view(recording.model, recording.states[picks], recording.camera, points=at,
+                        aspect=width / height)  # fmt: skip
+    markers = [goal] if goal is not None else []
     with Renderer(recording.model, width=width, height=height) as renderer:
         frames = [
-            np.array(renderer.render_state(recording.states[i], recording.camera)) for i in picks
+            np.array(renderer.render_state(recording.states[i], view, markers=markers))
+            for i in picks
         ]
     return times[picks], frames
 
 
-def _theta_text(theta: np.ndarray) -> str:
-    return "(" + ", ".join(f"{v:.3f}" for v in np.asarray(theta, dtype=float)) + ")"
+def _theta_text(task: Any, theta: np.ndarray) -> str:
+    """theta under the policy parameters' names and units: "angle 0.000 rad, distance ..."."""
+    values = np.asarray(theta, dtype=float)
+    space = task.space
+    if space.dim != values.size:
+        return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"
+    return ", ".join(
+        f"{n} {v:.3f} {u}" for n, u, v in zip(space.names, space.units, values, strict=True)
+    )
 
 
 def _state_labels(task: Any) -> tuple[str, str]:
@@ -224,8 +242,8 @@ def draw(
     n_frames: int = FRAMES,
     models: Sequence[str] = (),
 ) -> Path:
-    """Save the qualitative figure of `replayed` as a PNG at `path` (`frames` None: the
-    state panels alone)."""
+    """Save the qualitative figure of `replayed` at `path` (PNG, PDF or SVG by its suffix;
+    `frames` None: the state panels alone)."""
     path = Path(path)
     task, its = replayed.task, replayed.iterations
     unit = task.cost_unit
@@ -237,8 +255,8 @@ def draw(
                 continue
             times, images = frames(replayed.instance, it.theta, n_frames)
             name = "first (theta_0)" if it is first else "best"
-            title = (f"{name}: iteration {it.iteration}, theta = {_theta_text(it.theta)}, "
-                     f"cost {it.cost:.4f} {unit}")  # fmt: skip
+            title = (f"{name}: iteration {it.iteration}, cost {it.cost:.4f} {unit}\n"
+                     f"{_theta_text(task, it.theta)}")  # fmt: skip
             rendered.append((title, np.asarray(times), list(images), outcome_time(it.rollout)))
 
     columns = max((len(images) for _, _, images, _ in rendered), default=0)
@@ -301,8 +319,8 @@ def draw(
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small", loc="best")
-    model = f" ({model_label(replayed.model, models)})" if replayed.model else ""
-    ax.set_title(f"{task.name}, instance {replayed.instance.seed}: {replayed.method}{model}, "
+    name = display_name(replayed.method, replayed.model, models)
+    ax.set_title(f"{task.name}, instance {replayed.instance.seed}: {name}, "
                  f"{len(its) - 1} iterations", fontsize="medium")  # fmt: skip
 
     radius = _zoom_radius(its) * scale
@@ -326,7 +344,7 @@ def draw(
             if col == 0:
                 frame_ax.set_title(title, fontsize="small", loc="left")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     return path
 
 
@@ -337,8 +355,8 @@ def _zoom_radius(its: Sequence[Iteration]) -> float:
     return max(1.5 * costs[min(2, len(costs) - 1)], 1e-3)
 
 
-def default_path(run: Run, task: str, instance: int, method: str) -> Path:
-    return run.folder / f"qualitative-{task}-{method}-{instance}.png"
+def default_path(run: Run, task: str, instance: int, method: str, fmt: str = "png") -> Path:
+    return run.folder / f"qualitative-{task}-{method}-{instance}.{fmt}"
 
 
 def qualitative_figure(
@@ -351,9 +369,12 @@ def qualitative_figure(
     out: str | Path | None = None,
     frames: FrameSource | None = _task_frames,
     n_frames: int = FRAMES,
+    fmt: str | None = None,
 ) -> Path:
-    """Draw the qualitative figure of one episode of a run folder; returns the PNG's path
-    (default: ``qualitative-TASK-METHOD-INSTANCE.png`` in the run folder)."""
+    """Draw the qualitative figure of one episode of a run folder; returns the file's path
+    (default: ``qualitative-TASK-METHOD-INSTANCE.png`` in the run folder). `fmt` ("png",
+    "pdf", "svg") sets the format (and the suffix of `out`); without it, the suffix of `out`
+    does, PNG by default."""
     import icpi.tasks
 
     run = load_run(results)
@@ -364,7 +385,10 @@ def qualitative_figure(
             f"registered tasks: {', '.join(icpi.tasks.names())}"
         )
     replayed = replay_episode(records, icpi.tasks.make(task), method, model)
-    target = Path(out) if out is not None else default_path(run, task, instance, method)
+    if out is None:
+        target = default_path(run, task, instance, method, check_format(fmt or "png"))
+    else:
+        target = figure_path(out, fmt)
     return draw(
         replayed, target, frames=frames, n_frames=n_frames, models=run_models(run.records,
         run.config)

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from icpi.experiments.episodes import episode_status
 from icpi.experiments.store import (
     StoreError,
     group_episodes,
@@ -143,6 +144,54 @@ class Cell:
         return ", ".join(parts)
 
 
+@dataclass(frozen=True)
+class LlmUsage:
+    """How the LLM proposals of some records were answered."""
+
+    #: proposals that asked a model (their info records ``attempts``)
+    proposals: int = 0
+    #: requests those proposals made (one reply each)
+    replies: int = 0
+    #: replies served by the response cache (no model call)
+    cached: int = 0
+    #: proposals that fell back (no usable reply)
+    fallbacks: int = 0
+
+    @property
+    def model_calls(self) -> int:
+        """Replies the model computed: requests not served by the cache."""
+        return self.replies - self.cached
+
+    def text(self) -> str:
+        """One line, e.g. "LLM: 12 proposals, 14 replies: 14 from the response cache, 0
+        model calls"; "" without LLM proposals."""
+        if not self.proposals:
+            return ""
+        text = (
+            f"LLM: {self.proposals} proposal{'' if self.proposals == 1 else 's'}, "
+            f"{self.replies} repl{'y' if self.replies == 1 else 'ies'}: {self.cached} from the "
+            f"response cache, {self.model_calls} model call{'' if self.model_calls == 1 else 's'}"
+        )
+        if self.fallbacks:
+            text += f"; {self.fallbacks} fell back"
+        return text
+
+
+def llm_usage(records: Iterable[Mapping[str, Any]]) -> LlmUsage:
+    """Count the LLM proposals of `records`, their replies, cache hits and fallbacks."""
+    proposals = replies = cached = fallbacks = 0
+    for record in records:
+        proposal = record.get("proposal")
+        if not isinstance(proposal, Mapping) or not isinstance(proposal.get("attempts"), list):
+            continue
+        attempts = [a for a in proposal["attempts"] if isinstance(a, Mapping)]
+        proposals += 1
+        replies += len(attempts)
+        cached += sum(bool(a.get("cached")) for a in attempts)
+        fallbacks += bool(proposal.get("fallback"))
+    return LlmUsage(proposals, replies, cached, fallbacks)
+
+
 @dataclass
 class Summary:
     """Every cell of one run: rows (method, model), columns tasks, and the episodes behind it."""
@@ -156,6 +205,8 @@ class Summary:
     units: dict[str, str] = field(default_factory=dict)
     #: the run's models in the order given (the first is the one Table 2 compares against)
     models: list[str] = field(default_factory=list)
+    #: how the run's LLM proposals were answered (cache hits, model calls)
+    llm: LlmUsage = field(default_factory=LlmUsage)
 
     def cell(self, row: Row, task: str) -> Cell | None:
         return self.cells.get((row, task))
@@ -210,7 +261,7 @@ class Summary:
 # ----------------------------------------------------------------------- the method registry
 
 
-def _spec(method: str) -> Any:
+def method_spec(method: str) -> Any:
     """The registration of `method`, or None when this process does not register it."""
     import icpi.methods
 
@@ -222,19 +273,19 @@ def _spec(method: str) -> Any:
 
 def method_label(method: str) -> str:
     """The registered display label of a method (its name when not registered here)."""
-    entry = _spec(method)
+    entry = method_spec(method)
     return entry.label if entry is not None else method
 
 
 def method_group(method: str) -> str:
     """The Table 1 group of a method ("other" when not registered here)."""
-    entry = _spec(method)
+    entry = method_spec(method)
     return entry.group if entry is not None and entry.group in GROUP_ORDER else "other"
 
 
 def method_inputs(method: str) -> str | None:
     """Table 2's Inputs of a method (e.g. "theta, e"), None when it declares none."""
-    entry = _spec(method)
+    entry = method_spec(method)
     return getattr(entry, "inputs", None) if entry is not None else None
 
 
@@ -293,13 +344,7 @@ def episodes_of(records: Sequence[Mapping[str, Any]], iterations: int) -> list[E
     episodes = []
     for model, part in _by_model(records).items():
         for (task, method, _, instance), recs in group_episodes(part).items():
-            last = recs[-1]
-            if last.get("failed"):
-                status = "failed"
-            elif int(last["iteration"]) >= iterations:
-                status = "complete"
-            else:
-                status = "incomplete"
+            status = episode_status(recs, iterations)
             episodes.append(
                 Episode(
                     task=task,
@@ -390,6 +435,7 @@ def summarise(
         iterations=iterations,
         units=cost_units(tasks, config),
         models=models,
+        llm=llm_usage(records),
     )
 
 

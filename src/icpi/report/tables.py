@@ -17,8 +17,9 @@ setting of Table 1 (``icpi`` on the run's first model), each block set off by a 
 
 Files written into the run folder (or ``--out``): ``table.md``, ``table.csv`` (every cell,
 full precision), ``table.tex``; with Table 2 also ``table2.md`` and ``table2.tex``; the
-convergence plots ``convergence.png`` and ``convergence_log.png``. The LaTeX tables need
-``\\usepackage{booktabs}``; counts are kept beside each row as LaTeX comments.
+convergence plots ``convergence.png`` and ``convergence_log.png`` (or ``.pdf`` / ``.svg``).
+The LaTeX tables need ``\\usepackage{booktabs}``; counts are kept beside each row as LaTeX
+comments.
 """
 
 from __future__ import annotations
@@ -456,13 +457,17 @@ class ReportFiles:
 
 
 def write_report(
-    results: str | Path, out: str | Path | None = None
+    results: str | Path, out: str | Path | None = None, *, fmt: str = "png"
 ) -> tuple[Summary, ReportFiles, list[str]]:
-    """Summarise a run and save its tables and convergence plots into its folder (or `out`).
+    """Summarise a run and save its tables and convergence plots into its folder (or `out`);
+    `fmt` is the plots' format ("png", "pdf" or "svg").
 
     Returns the summary, the file paths and notes (warnings) for the user.
     """
     from icpi.report.plot import convergence_plot
+    from icpi.report.style import check_format
+
+    fmt = check_format(fmt)
 
     run = load_run(results)
     summary = summarise_run(run)
@@ -473,8 +478,8 @@ def write_report(
         markdown=target / TABLE_MD,
         csv=target / TABLE_CSV,
         latex=target / TABLE_TEX,
-        plot=target / PLOT_PNG,
-        plot_log=target / PLOT_LOG_PNG,
+        plot=(target / PLOT_PNG).with_suffix("." + fmt),
+        plot_log=(target / PLOT_LOG_PNG).with_suffix("." + fmt),
     )
     files.markdown.write_text(markdown_table(summary), encoding="utf-8")
     files.csv.write_text(csv_table(summary), encoding="utf-8")
