@@ -106,3 +106,53 @@ PAPER_METHODS = (
     ("icpi", "ICPI", "icpi", "theta, e"),
     ("icpi-state-goal", "ICPI", "icpi", "theta, s_t, tau_g"),
 )
+
+
+class ScriptedModel:
+    """A language model that answers from a script: each request gets the next reply of
+    `replies` (cycled); a reply it gave before for the same prompt and seed is marked as
+    coming from a cache, as `icpi.llm.cache.CachedModel` would."""
+
+    name = "scripted"
+    accepts_grammar = False
+
+    def __init__(self, replies: Sequence[str]) -> None:
+        self.replies = list(replies)
+        self.calls = 0
+        self.seen: dict[tuple, str] = {}
+
+    def generate(self, request):
+        from icpi.llm.base import Completion
+
+        # as the response cache keys them: a greedy request does not depend on its seed
+        key = (request.prompt, request.seed if request.temperature > 0 else 0,
+               request.temperature)  # fmt: skip
+        if key in self.seen:
+            return Completion(self.seen[key], cached=True)
+        text = self.replies[self.calls % len(self.replies)]
+        self.calls += 1
+        self.seen[key] = text
+        return Completion(text)
+
+
+def icpi_run(folder, replies: Sequence[str] = ("nonsense", "0.05 -0.05"), *, iterations=3,
+             instances=(0,), model: ScriptedModel | None = None):  # fmt: skip
+    """A run folder written by the real runner: real ICPI on the fake task and its fake
+    dataset with a `ScriptedModel` (`model`, or a new one with `replies`), beside the
+    `halfway` baseline; returns the folder."""
+    from experiment_fakes import FakeTask, HalfwayMethod, fake_dataset
+
+    from icpi.experiments import TaskPlan, run_benchmark
+    from icpi.methods.icpi import ICPI
+
+    task = FakeTask()
+    model = model if model is not None else ScriptedModel(replies)
+    plan = TaskPlan(
+        task=task,
+        methods={("icpi", "scripted"): ICPI(fake_dataset(task), model, k=3),
+                 "halfway": HalfwayMethod()},
+        dataset=None,
+        models=("scripted",),
+    )  # fmt: skip
+    run_benchmark([plan], instances=list(instances), iterations=iterations, out=folder)
+    return folder

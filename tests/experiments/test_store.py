@@ -363,3 +363,17 @@ def test_any_line_is_a_record_or_one_clear_error(tmp_path, junk, records):
         assert len(got) in (len(records), len(records) + 1)
         if len(got) == len(records) + 1:
             assert check_record("x", json.loads(junk)) == got[position]
+
+
+def test_count_records_counts_complete_lines_only(tmp_path):
+    from icpi.experiments import count_records
+
+    assert count_records(tmp_path) == 0  # no results yet
+    plans = [TaskPlan(task=FakeTask(), methods={"halfway": HalfwayMethod()})]
+    run_benchmark(plans, instances=[0], iterations=2, out=tmp_path)
+    assert count_records(tmp_path) == 3
+    with open(tmp_path / "results.jsonl", "a") as fh:
+        fh.write('{"task": "fa')  # a run killed mid-write
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no warning about it: the run cuts it off
+        assert count_records(tmp_path / "results.jsonl") == 3

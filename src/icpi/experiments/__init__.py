@@ -16,7 +16,9 @@ benchmark's settings from the command line's values: presets, defaults, resume),
 :mod:`~icpi.experiments.stops` (how a run that stops part-way is reported),
 :mod:`~icpi.experiments.estimate` and :mod:`~icpi.experiments.dry_run` (what a run will
 cost), :mod:`~icpi.experiments.improve` (one live episode) and
-:mod:`~icpi.experiments.datasets` (building or collecting a task's dataset). Reading a run
+:mod:`~icpi.experiments.datasets` (building or collecting a task's dataset) and
+:mod:`~icpi.experiments.frames` (a run's records as pandas DataFrames: `load`,
+`load_attempts`). Reading a run
 back (tables, plots, figures) is :mod:`icpi.report`.
 """
 
@@ -30,6 +32,7 @@ from icpi.experiments.datasets import (
 )
 from icpi.experiments.dry_run import DryRun, estimate_run
 from icpi.experiments.episodes import ResumeError, RunningEpisode
+from icpi.experiments.frames import PandasMissing, load, load_attempts
 from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
 from icpi.experiments.plans import (
     PlanRequest,
@@ -67,7 +70,13 @@ from icpi.experiments.stops import (
     collection_stops,
     episode_stops,
 )
-from icpi.experiments.store import StoreError, new_run_folder, read_config, read_results
+from icpi.experiments.store import (
+    StoreError,
+    count_records,
+    new_run_folder,
+    read_config,
+    read_results,
+)
 
 __all__ = [
     "BenchmarkProgress",
@@ -77,6 +86,7 @@ __all__ = [
     "EpisodeJob",
     "FixedGoalTask",
     "LiveEpisode",
+    "PandasMissing",
     "PlanRequest",
     "Pool",
     "ProcessPool",
@@ -99,10 +109,13 @@ __all__ = [
     "check_request",
     "collection_printer",
     "collection_stops",
+    "count_records",
     "episode_stops",
     "estimate_run",
     "goal_region",
     "improve_plan",
+    "load",
+    "load_attempts",
     "make_config",
     "model_options",
     "models_in_use",

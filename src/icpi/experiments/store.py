@@ -526,6 +526,17 @@ def read_results(results: str | Path) -> list[dict]:
     return _read(path).records
 
 
+def count_records(results: str | Path) -> int:
+    """How many complete records a run folder (or results file) holds; 0 when it has none
+    yet. A cut-off last line is not counted (and not warned about: the run cuts it off)."""
+    path = results_path(results)
+    if not path.is_file():
+        return 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedLineWarning)
+        return len(_read(path).records)
+
+
 class ResultWriter:
     """Appends records to a results file, each one checked, flushed and fsynced before
     returning."""
