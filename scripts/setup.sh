@@ -1,7 +1,18 @@
 #!/usr/bin/env bash
-# Create .venv (Python 3.11) and install icpi with its test tools. Safe to run again.
+# Create .venv (Python 3.11) and install icpi with its test tools and optional extras. Safe to
+# run again. With --browser, or in CI (CI=true), also install Debian's chromium and
+# chromium-driver for the report's browser test, when they are missing (as root, with apt-get;
+# elsewhere the test is skipped and says why).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+want_browser=0
+for arg in "$@"; do
+  case "$arg" in
+    --browser) want_browser=1 ;;
+    *) echo "usage: bash scripts/setup.sh [--browser]" >&2; exit 2 ;;
+  esac
+done
+if [ "${CI:-}" = "true" ]; then want_browser=1; fi
 py=""
 for candidate in python3.11 python3; do
   if command -v "$candidate" >/dev/null 2>&1 &&
@@ -16,4 +27,16 @@ fi
 if [ ! -x .venv/bin/python ]; then
   "$py" -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -e '.[test,ray]'
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -e '.[test,ray,pandas,mlflow,browser]'
+if [ "$want_browser" = 1 ] && ! { command -v chromium && command -v chromedriver; } >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "installing Debian's chromium and chromium-driver for the browser test ..."
+    if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+             --no-install-recommends chromium chromium-driver >/dev/null; }; then
+      echo "note: chromium could not be installed; the browser test will be skipped" >&2
+    fi
+  else
+    echo "note: the browser test needs Debian's chromium and chromium-driver (root and" \
+         "apt-get to install them); it will be skipped" >&2
+  fi
+fi

@@ -20,7 +20,7 @@ from __future__ import annotations
 import sys
 import time
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -98,11 +98,21 @@ RequestRetries = Annotated[int | None, Opt(help="Retries of a failed endpoint re
     "backoff (4).")]
 ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
     '"COMMAND" that executes a rollout, or manual.')]
-# report, figure qualitative
+# report, figure qualitative, show
 ReportOut = Annotated[Path | None, Opt(help="Where to save table and plot (default: the run "
     "folder).")]
+FigureFormat = Annotated[str, Opt("--format", help="File format of the figures: png | pdf | "
+    "svg.")]
+Html = Annotated[bool, Opt("--html/--no-html", help="Also write report.html: tables, plots and "
+    "a page per episode with its prompts and replies (self-contained, opens offline).")]
+Videos = Annotated[bool, Opt("--videos/--no-videos", help="With --html: render each episode's "
+    "best rollout of a simulated task as a video beside report.html (MUJOCO_GL=egl or osmesa).")]
+Mlflow = Annotated[str | None, Opt(metavar="[STORE]", help="Log the run to MLflow: config, best "
+    "cost per iteration of every episode, tables and plots, into STORE: a folder (default "
+    "./mlruns: a local SQLite store and its artifacts) or a tracking URI. Needs pip install "
+    "'icpi\\[mlflow]'.")]
 EpisodeModel = Annotated[str | None, Opt(help="Model of an LLM method (default: the run's first).")]
-FigureOut = Annotated[Path | None, Opt(help="PNG to write (default: "
+FigureOut = Annotated[Path | None, Opt(help="File to write, .png, .pdf or .svg (default: "
     "RUN/qualitative-TASK-METHOD-INSTANCE.png).")]
 FigureFrames = Annotated[int, Opt(help="Rendered key frames of the first and best rollouts (0: "
     "none).")]
@@ -297,6 +307,8 @@ def benchmark_command(
     request_retries: RequestRetries = None,
     executor_command: ExecutorCommand = None,
     executor_timeout: ExecutorTimeout = None,
+    html: Html = False,
+    mlflow: Mlflow = None,
 ) -> None:
     """Run methods on held-out task instances for K iterations; resumable (see --out)."""
     from icpi import experiments as ex
@@ -323,11 +335,22 @@ def benchmark_command(
         say(settings.describe(plans[0].method_names, pool, folder))
         started = time.perf_counter()
         stops = ex.benchmark_stops(folder)
+        recorded = ex.count_records(folder)
         with reported_stops(stops, started), ex.BenchmarkProgress(console) as progress:
             ex.run_benchmark(request, instances=list(settings.seeds), out=folder, pool=pool,
                              iterations=settings.iterations, progress=progress)  # fmt: skip
-        say(f"done in {time.perf_counter() - started:.0f} s")
+        say(f"done in {time.perf_counter() - started:.0f} s" + this_session(folder, recorded))
         print_results(folder)
+        extras(folder, None, html=html, videos=False, mlflow=mlflow)
+
+
+def this_session(folder: Path, recorded: int) -> str:
+    """ "; LLM: ... (this session)" for the records a run wrote after the first `recorded`."""
+    from icpi.experiments import read_results
+    from icpi.report import llm_usage
+
+    usage = llm_usage(read_results(folder)[recorded:])
+    return f"; {usage.text()} (this session)" if usage.proposals else ""
 
 
 def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path | None) -> None:
@@ -346,23 +369,61 @@ def print_estimate(plans: list[TaskPlan], settings: BenchmarkSettings, out: Path
 
 
 @app.command("report")
-def report_command(results: RunResults, out: ReportOut = None) -> None:
+def report_command(
+    results: RunResults,
+    out: ReportOut = None,
+    fmt: FigureFormat = "png",
+    html: Html = False,
+    videos: Videos = False,
+    mlflow: Mlflow = None,
+) -> None:
     """Print Table 1 (final best cost, mean (std)), and Table 2 when the run holds ICPI
-    ablations; save them (markdown, CSV, LaTeX) with the convergence plots."""
-    from icpi.report import write_report
+    ablations; save them (markdown, CSV, LaTeX) with the convergence plots; with --html a
+    browsable report.html, with --mlflow a tracked MLflow run."""
+    from icpi.report import check_format, write_report
 
     with user_errors():
-        print_report(*write_report(results, out))
+        check_format(fmt)
+        if videos and not html:
+            raise fail("--videos renders the videos of report.html: give --html too")
+        summary, files, notes = write_report(results, out, fmt=fmt)
+        print_report(summary, files, notes)
+        extras(results, out, html=html, videos=videos, mlflow=mlflow)
+
+
+def extras(results: Path, out: Path | None, *, html: bool, videos: bool,
+           mlflow: str | None) -> None:  # fmt: skip
+    """report.html and the MLflow run of a report, when asked for."""
+    from icpi import report
+
+    if html:
+        with progress_status("writing report.html") as status:
+            page = report.write_html(results, out, videos=videos, progress=status)
+        say(f"report: {page}")
+    if mlflow is not None:
+        with console.status("logging to MLflow ..."):
+            logged = report.log_to_mlflow(results, mlflow, out=out)
+        say(logged.summary)
+
+
+@contextmanager
+def progress_status(label: str) -> Iterator[Callable[[str], None]]:
+    """A status line that `update(text)` rewrites (videos take a while)."""
+    with console.status(label + " ...") as status:
+        yield lambda text: status.update(f"{label}: {text}")
 
 
 def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None:
-    """Print the tables of a written report, its notes and the files it saved."""
+    """Print the tables of a written report, its notes, how the LLM was answered and the
+    files it saved."""
     from icpi.report import rich_tables
 
     for table in rich_tables(summary):
         console.print(table)
     for note in notes:
         say(note, prefix="note: ", err=True)
+    if summary.llm.proposals:
+        say(summary.llm.text())
     say("saved: " + ", ".join(str(f) for f in files.all()))
 
 
@@ -383,6 +444,10 @@ def figure_qualitative_command(
     model: EpisodeModel = None,
     out: FigureOut = None,
     frames: FigureFrames = 4,
+    fmt: Annotated[
+        str | None,
+        Opt("--format", help="png | pdf | svg (default: the suffix of --out, else png)."),
+    ] = None,
 ) -> None:
     """Every iteration of one episode in one picture (state paths coloured by iteration, the
     goal, the best marked) beside rendered frames of its first and best rollouts."""
@@ -396,9 +461,50 @@ def figure_qualitative_command(
         with console.status(f"re-executing {method} on {task}, instance {instance} ..."):
             path = qualitative_figure(
                 results, task=task, instance=instance, method=method, model=model, out=out,
-                **kwargs,
+                fmt=fmt, **kwargs,
             )  # fmt: skip
     say(f"figure: {path}")
+
+
+@app.command("show")
+def show_command(
+    results: RunResults,
+    task: Annotated[
+        str | None, Opt("--task", "-t", help="Task of the episode (default: the run's only one).")
+    ] = None,
+    method: Annotated[
+        str | None,
+        Opt(
+            "--method",
+            "-m",
+            help="Method of the episode (default: the run's only one on the task).",
+        ),
+    ] = None,
+    instance: Annotated[
+        int | None, Opt(help="Instance (seed) of the episode (default: the only one).")
+    ] = None,
+    iteration: Annotated[
+        int | None,
+        Opt(
+            help="Show this proposal in full: prompt, every "
+            "reply, parse result, outcome (default: the episode's iteration table)."
+        ),
+    ] = None,
+    model: EpisodeModel = None,
+) -> None:
+    """What one episode did, as plain text: its iterations, or one proposal in full (the
+    exact prompt with ICPI's examples and their distances, every reply, the outcome)."""
+    from icpi.experiments import check_count
+    from icpi.report import show_text
+
+    with user_errors():
+        if instance is not None:
+            check_count("--instance", instance, 0)
+        if iteration is not None:
+            check_count("--iteration", iteration, 0)
+        text = show_text(results, task=task, method=method, instance=instance, model=model,
+                    iteration=iteration, emphasis=lambda s: typer.style(s, bold=True))  # fmt: skip
+    typer.echo(text, nl=False)  # plain text; styles only on a terminal (click strips them)
 
 
 @app.command("render")
@@ -430,7 +536,7 @@ def render_command(
                 instance, values, out, width=width, height=height, fps=fps, camera=camera,
                 key_frames=frames, progress=report,
             )  # fmt: skip
-    say(rendered.summary(the_task.cost_unit))
+    say(rendered.summary(the_task.cost_unit, the_task.space))
 
 
 @dataset_app.command("build")
@@ -572,12 +678,13 @@ def cache_clear_command(cache: CacheDir = None, model: ModelReplies = None) -> N
 
 
 #: options whose value may be left out on the command line, and what they then mean
-OPTIONAL_VALUES = {"--ray": "local"}
+OPTIONAL_VALUES = {"--ray": "local", "--mlflow": "mlruns"}
 
 
 def with_optional_values(args: list[str]) -> list[str]:
     """`args` with the value of each option of `OPTIONAL_VALUES` that lacks one filled in
-    (``--ray`` alone, or followed by another option, is ``--ray local``)."""
+    (``--ray`` alone, or followed by another option, is ``--ray local``; ``--mlflow`` alone is
+    ``--mlflow mlruns``)."""
     filled: list[str] = []
     for i, arg in enumerate(args):
         filled.append(arg)
