@@ -446,3 +446,19 @@ def test_a_preset_picks_its_methods_by_tag_and_resumes_from_its_folder(tmp_path,
     assert result.exit_code == 0, result.output
     final = records(Path(out))
     assert final[: len(partial)] == partial and len(final) == 2 * 2 * 4
+
+
+def test_version_prints_the_installed_version():
+    from importlib.metadata import version
+
+    result = invoke("--version")
+    assert result.exit_code == 0 and result.output.strip() == f"icpi {version('icpi')}"
+
+
+def test_flags_are_shown_without_a_value_and_options_with_their_type():
+    result = runner.invoke(app, ["benchmark", "--help"], env={"COLUMNS": "200"})
+    assert result.exit_code == 0
+    lines = {line.split()[1]: line for line in result.output.splitlines() if "│ --" in line}
+    for flag in ("--dry-run", "--no-cache", "--help", "--html"):
+        assert "<bool>" not in lines[flag], lines[flag]
+    assert "<int>" in lines["--workers"]

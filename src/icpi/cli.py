@@ -49,6 +49,25 @@ for name, group in (("dataset", dataset_app), ("figure", figure_app), ("cache", 
 console = Console()
 err_console = Console(stderr=True)
 
+
+def _flags_show_no_value() -> None:
+    """typer prints every option's type in the help, ``<bool>`` for flags too, as though
+    ``--dry-run true`` were accepted; a flag takes no value, so its help shows none."""
+    from typer.core import TyperOption
+
+    shown = TyperOption.display_type_rich
+    if getattr(shown, "icpi_flags", False):
+        return
+
+    def display_type_rich(self: TyperOption, ctx: typer.Context) -> str | None:
+        return None if self.is_flag else shown(self, ctx)
+
+    display_type_rich.icpi_flags = True  # type: ignore[attr-defined]
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_flags_show_no_value()
+
 # Every option, declared once (its help is what `--help` prints), one or two lines each.
 # fmt: off
 Opt, Arg = typer.Option, typer.Argument
@@ -103,9 +122,9 @@ ReportOut = Annotated[Path | None, Opt(help="Where to save table and plot (defau
     "folder).")]
 FigureFormat = Annotated[str, Opt("--format", help="File format of the figures: png | pdf | "
     "svg.")]
-Html = Annotated[bool, Opt("--html/--no-html", help="Also write report.html: tables, plots and "
+Html = Annotated[bool, Opt("--html", help="Also write report.html: tables, plots and "
     "a page per episode with its prompts and replies (self-contained, opens offline).")]
-Videos = Annotated[bool, Opt("--videos/--no-videos", help="With --html: render each episode's "
+Videos = Annotated[bool, Opt("--videos", help="With --html: render each episode's "
     "best rollout of a simulated task as a video beside report.html (MUJOCO_GL=egl or osmesa).")]
 Mlflow = Annotated[str | None, Opt(metavar="[STORE]", help="Log the run to MLflow: config, best "
     "cost per iteration of every episode, tables and plots, into STORE: a folder (default "
@@ -152,8 +171,19 @@ ModelReplies = Annotated[str | None, Opt(help="Delete only this model's replies 
 # fmt: on
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"icpi {version('icpi')}")
+        raise typer.Exit()
+
+
 @app.callback()
-def main() -> None:
+def main(
+    version: Annotated[bool, Opt("--version", is_eager=True, callback=_print_version,
+                                 help="Print icpi's version and exit.")] = False,
+) -> None:  # fmt: skip
     """In-context policy improvement (CoRL 2025): tasks, benchmarks, reports, datasets."""
     warnings.showwarning = _show_warning
 
