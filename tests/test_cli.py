@@ -73,7 +73,7 @@ def test_benchmark_runs_all_methods_by_default_and_reports(tmp_path):
 
 def test_tasks_and_methods_are_comma_separated_or_repeated(tmp_path):
     out = tmp_path / "run"
-    result = invoke("benchmark", "-t", "fake,fake-gc", "--methods", "halfway,noisy",
+    result = invoke("benchmark", "-t", "fake,fake-gc", "--method", "halfway,noisy",
                     "-m", "fake-llm", "--instances", "1", "--iterations", "2", "--out", str(out),
                     "--model", "fake")  # fmt: skip
     assert result.exit_code == 0, result.output
@@ -81,7 +81,7 @@ def test_tasks_and_methods_are_comma_separated_or_repeated(tmp_path):
     assert config["methods"] == ["halfway", "noisy", "fake-llm"]
     assert config["tasks"] == ["fake", "fake-gc"] and config["models"] == ["fake"]
     # repeated -t gives the same run (resumes into the folder: nothing to do)
-    again = invoke("benchmark", "-t", "fake", "-t", "fake-gc", "--methods", "halfway,noisy",
+    again = invoke("benchmark", "-t", "fake", "-t", "fake-gc", "--method", "halfway,noisy",
                    "-m", "fake-llm", "--instances", "1", "--iterations", "2", "--out", str(out),
                    "--model", "fake")  # fmt: skip
     assert again.exit_code == 0, again.output
@@ -462,3 +462,58 @@ def test_flags_are_shown_without_a_value_and_options_with_their_type():
     for flag in ("--dry-run", "--no-cache", "--help", "--html"):
         assert "<bool>" not in lines[flag], lines[flag]
     assert "<int>" in lines["--workers"]
+
+
+def options_of() -> dict[str, dict[str, object]]:
+    """Every command's visible options: "group command" -> {option name: click parameter}."""
+    import typer.main
+
+    found: dict[str, dict[str, object]] = {}
+
+    def walk(command, path):
+        if hasattr(command, "commands"):  # a group (typer's own click)
+            for name, sub in command.commands.items():
+                walk(sub, [*path, name])
+            return
+        found[" ".join(path)] = {
+            opt: p for p in command.params if not getattr(p, "hidden", False) for opt in p.opts
+        }
+
+    walk(typer.main.get_command(app), [])
+    return found
+
+
+def test_one_idea_has_one_option_name_in_every_command():
+    commands = options_of()
+    # an instance (the seed of a task's hidden parameters) is --instance wherever one is chosen
+    for name in ("render", "improve", "show", "figure qualitative"):
+        assert "--instance" in commands[name], name
+    assert {"--instances", "--first-instance"} <= set(commands["benchmark"])
+    assert "--first-instance" in commands["dataset build"]
+    # methods are --method (repeatable and comma-separated in benchmark), as tasks are --task
+    for name in ("benchmark", "improve", "show", "figure qualitative"):
+        assert "--method" in commands[name] and "-m" in commands[name], name
+    assert all("--methods" not in opts for opts in commands.values())
+    # --seed remains only where it is a random draw's seed, not an instance
+    assert [n for n, opts in commands.items() if "--seed" in opts] == ["dataset collect"]
+    # the same names take the same kind of value everywhere (one, or a list where repeatable)
+    for option in ("--task", "--method", "--instance", "--out", "--model", "--cache",
+                   "--frames", "--format", "--dataset", "--iterations"):  # fmt: skip
+        kinds = {
+            opts[option].bare_type().removeprefix("list[").removesuffix("]")
+            for opts in commands.values()
+            if option in opts
+        }
+        assert len(kinds) == 1, (option, kinds)
+
+
+def test_the_first_release_spellings_still_work_with_a_note(tmp_path):
+    result = invoke("benchmark", "-t", "fake", "--methods", "halfway", "--instances", "1",
+                    "--iterations", "1", "--out", str(tmp_path / "run"))  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "--methods is now --method" in " ".join(result.output.split())
+    assert {r["method"] for r in records(tmp_path / "run")} == {"halfway"}
+    both = invoke("benchmark", "-t", "fake", "--methods", "halfway", "--method", "noisy")
+    assert both.exit_code == 2 and "give only --method" in " ".join(both.output.split())
+    help_text = invoke("benchmark", "--help").output
+    assert "--methods" not in help_text and "--method" in help_text

@@ -221,7 +221,7 @@ def test_benchmark_runs_a_real_task_through_its_executor(tmp_path: Path) -> None
         "roll-gc-real",
         "--executor",
         SIM,
-        "--methods",
+        "--method",
         "random-shooting",
         "--instances",
         "1",
@@ -236,7 +236,7 @@ def test_benchmark_runs_a_real_task_through_its_executor(tmp_path: Path) -> None
 
 
 def test_executor_options_are_checked(tmp_path: Path) -> None:
-    missing = invoke("benchmark", "--task", "roll-gc-real", "--methods", "random-shooting")
+    missing = invoke("benchmark", "--task", "roll-gc-real", "--method", "random-shooting")
     assert missing.exit_code != 0 and "runs on a real system: give --executor" in text(missing)
     simulated = invoke(
         "improve", "--task", "roll-gc", "--method", "random-shooting", "--executor", "manual"

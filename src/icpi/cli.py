@@ -4,11 +4,11 @@
     icpi methods            # the registered methods; `icpi methods icpi`: its options
     icpi benchmark --preset quickstart
     icpi benchmark --task slide --task slide-gc --instances 10 --iterations 20 \
-        --methods icpi,knn-5 --model openai:gpt-4o@https://api.openai.com/v1 --out runs/a
+        --method icpi,knn-5 --model openai:gpt-4o@https://api.openai.com/v1 --out runs/a
     icpi benchmark --out runs/a          # resume an interrupted run with its own settings
     icpi report runs/a
     icpi dataset build --task slide
-    icpi render --task slide --seed 0 --theta 0.0,0.3,0.6 --out push.mp4
+    icpi render --task slide --instance 0 --theta 0.0,0.3,0.6 --out push.mp4
 
 A thin shell over the package fronts (`icpi.experiments`, `icpi.report`, `icpi.tasks`,
 `icpi.data`, `icpi.methods`, `icpi.llm`). Bad input is one message naming the value and what
@@ -86,8 +86,8 @@ Instances = Annotated[int | None, Opt(help="Held-out instances N, seeds S..S+N-1
     "the preset's).")]
 Iterations = Annotated[int | None, Opt(help="Iterations K after theta_0 (default 10, or the "
     "preset's).")]
-Methods = Annotated[list[str] | None, Opt("--methods", "-m", help="Methods, comma-separated "
-    "(default: all).")]
+Methods = Annotated[list[str] | None, Opt("--method", "-m", help="Methods to run, comma-separated "
+    "or repeated (default: all).")]
 Models = Annotated[list[str] | None, Opt(help="LLM spec: embedded (default) | openai:MODEL | "
     "openai:MODEL@URL. Repeat it to run every LLM method once per model on the same instances.")]
 MethodOptions = Annotated[list[str] | None, Opt(help="Method option NAME=VALUE (every method that "
@@ -117,6 +117,10 @@ RequestRetries = Annotated[int | None, Opt(help="Retries of a failed endpoint re
     "backoff (4).")]
 ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
     '"COMMAND" that executes a rollout, or manual.')]
+# the spellings of the first release, kept for one more (hidden; a note names the new one)
+OldMethods = Annotated[list[str] | None, Opt("--methods", hidden=True)]
+OldSeed = Annotated[int | None, Opt("--seed", hidden=True)]
+OldFirstSeed = Annotated[int | None, Opt("--first-seed", hidden=True)]
 # report, figure qualitative, show
 ReportOut = Annotated[Path | None, Opt(help="Where to save table and plot (default: the run "
     "folder).")]
@@ -238,8 +242,20 @@ def reported_stops(notice: StopNotice, started: float | None = None) -> Iterator
         raise typer.Exit(stop.exit_code) from None
 
 
+def renamed(old: str, new: str, old_value: object, value: object) -> object:
+    """The value of option `new`, or of its first-release spelling `old` (with a note that
+    names the new one); both at once are refused."""
+    if old_value is None:
+        return value
+    if value not in (None, 0) and value != old_value:
+        raise fail(f"{old} is the old spelling of {new}: give only {new}", code=2)
+    say(f"{old} is now {new}; the old spelling goes in the next release", prefix="note: ",
+        err=True)  # fmt: skip
+    return old_value
+
+
 def _split(values: list[str] | None) -> list[str] | None:
-    """`--methods a,b --methods c` -> [a, b, c] (also `--task`); None stays None."""
+    """`--method a,b --method c` -> [a, b, c] (also `--task`); None stays None."""
     if values is None:
         return None
     return [v.strip() for value in values for v in value.split(",") if v.strip()]
@@ -320,7 +336,7 @@ def benchmark_command(
     instances: Instances = None,
     first_instance: Annotated[int, Opt(help="Seed S of the first held-out instance.")] = 0,
     iterations: Iterations = None,
-    methods: Methods = None,
+    method: Methods = None,
     model: Models = None,
     option: MethodOptions = None,
     out: RunFolder = None,
@@ -339,10 +355,12 @@ def benchmark_command(
     executor_timeout: ExecutorTimeout = None,
     html: Html = False,
     mlflow: Mlflow = None,
+    old_methods: OldMethods = None,
 ) -> None:
     """Run methods on held-out task instances for K iterations; resumable (see --out)."""
     from icpi import experiments as ex
 
+    methods = renamed("--methods", "--method", old_methods, method)
     with user_errors():
         settings = ex.resolve_benchmark(
             tasks=_split(task), methods=_split(methods), instances=instances,
@@ -542,28 +560,30 @@ def render_command(
     task: Annotated[str, Opt("--task", "-t", help="Task to render.")],
     theta: Annotated[str, Opt(help="The policy, comma-separated: V1,V2,V3.")],
     out: Annotated[Path, Opt(help="File to write: .mp4, .gif or .png (key frames).")],
-    seed: Annotated[int, Opt(help="Instance seed (the task's hidden parameters).")] = 0,
+    instance: Annotated[int, Opt(help="Instance (seed) whose hidden parameters to use.")] = 0,
     width: Annotated[int, Opt(help="Frame width, pixels.")] = 640,
     height: Annotated[int, Opt(help="Frame height, pixels.")] = 480,
     fps: Fps = 30.0,
     camera: Camera = None,
     frames: Annotated[int, Opt(help="Key frames of a .png strip.")] = 6,
+    old_seed: OldSeed = None,
 ) -> None:
     """Execute one policy on one instance and render it offscreen (MuJoCo's renderer; set
     MUJOCO_GL=egl or osmesa on a headless machine): a video, or a .png strip of key frames."""
     import icpi.tasks
     from icpi.experiments import check_count, parse_theta, progress_bar
 
+    seed = renamed("--seed", "--instance", old_seed, instance)
     with user_errors():
-        check_count("--seed", seed, 0)
+        check_count("--instance", seed, 0)
         check_count("--frames", frames, 1)
         icpi.tasks.output_format(out)
         values = parse_theta(theta)
         the_task = icpi.tasks.make(task)
-        instance = the_task.sample(seed)
+        sampled = the_task.sample(seed)
         with progress_bar(f"{task}: simulating", console, working=f"{task}: rendering") as report:
             rendered = icpi.tasks.render_rollout(
-                instance, values, out, width=width, height=height, fps=fps, camera=camera,
+                sampled, values, out, width=width, height=height, fps=fps, camera=camera,
                 key_frames=frames, progress=report,
             )  # fmt: skip
     say(rendered.summary(the_task.cost_unit, the_task.space))
@@ -575,14 +595,16 @@ def dataset_build_command(
     out: BuildOut = None,
     instances: TrainingInstances = None,
     samples_per_instance: SamplesPerInstance = None,
-    first_seed: Annotated[int | None, Opt(help="Seed of the first training instance.")] = None,
+    first_instance: Annotated[int | None, Opt(help="Seed of the first training instance.")] = None,
     builder: Builder = None,
     journal: BuildJournal = None,
     in_goal_region: InGoalRegion = None,
+    old_first_seed: OldFirstSeed = None,
 ) -> None:
     """Build and save a policy-improvement dataset (brute force, or hindsight relabelling)."""
     from icpi.experiments import build_task_dataset, progress_bar
 
+    first_seed = renamed("--first-seed", "--first-instance", old_first_seed, first_instance)
     with user_errors():
         built = build_task_dataset(
             task, progress=lambda label: progress_bar(label, console), builder=builder, out=out,
@@ -618,16 +640,18 @@ def improve_command(
     executor_timeout: ExecutorTimeout = None,
     model: Model = None,
     dataset: Dataset = None,
-    seed: Annotated[int, Opt(help="Instance seed (the goal's, if --goal is not given).")] = 0,
+    instance: Annotated[int, Opt(help="Instance (seed): the goal's, if --goal is not given.")] = 0,
+    old_seed: OldSeed = None,
 ) -> None:
     """One live episode on a real (or simulated) system, printed as it happens; resumable."""
     import numpy as np
 
     from icpi import experiments as ex
 
+    seed = renamed("--seed", "--instance", old_seed, instance)
     with user_errors():
         ex.check_count("--iterations", iterations, 1)
-        ex.check_count("--seed", seed, 0)
+        ex.check_count("--instance", seed, 0)
         plan = ex.improve_plan(task, method, goal=goal, model=model, dataset_file=dataset,
                                executor=executor, executor_timeout=executor_timeout)  # fmt: skip
         load_models([plan])

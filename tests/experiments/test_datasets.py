@@ -84,7 +84,7 @@ def test_roll_gc_builds_by_hindsight_with_its_guides_kept_to_the_goal_region(bui
      ({"builder": "hindsight", "in_goal_region": True},
       "task 'slide' does not declare a goal region; --in-goal-region needs one"),
      ({"instances": 0}, "--instances must be an integer >= 1, got 0"),
-     ({"first_seed": -1}, "--first-seed must be an integer >= 0, got -1")],
+     ({"first_seed": -1}, "--first-instance must be an integer >= 0, got -1")],
 )  # fmt: skip
 def test_options_that_do_not_fit_the_builder_are_refused(builders, kwargs, message):
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):

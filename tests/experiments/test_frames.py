@@ -35,11 +35,18 @@ def write_run(folder: Path, records: list[dict], iterations: int) -> Path:
     return folder
 
 
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
 def readme_example(run: Path):
-    """The README's three lines, verbatim in spirit: the final records, grouped."""
-    df = icpi.experiments.load(run)
-    final = df[df.final].groupby(["task", "method", "model"], dropna=False)
-    return final.best_cost.agg(["mean", lambda c: c.std(ddof=0), "count"])
+    """The README's three lines that recompute Table 1, run on `run`: the value they print."""
+    blocks = README.read_text().split("```python\n")[1:]
+    (block,) = [b.split("```")[0] for b in blocks if "icpi.experiments.load(" in b]
+    lines = block.strip().splitlines()
+    assert len(lines) == 3 and lines[-1].startswith("print(") and lines[-1].endswith(")")
+    namespace: dict = {}
+    exec("\n".join(lines[:-1]).replace('"runs/mine"', repr(str(run))), namespace)
+    return eval(lines[-1][len("print(") : -1], namespace)
 
 
 def test_the_readme_example_recomputes_table_1_from_the_records(tmp_path):

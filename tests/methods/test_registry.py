@@ -289,7 +289,7 @@ def test_one_registration_is_seen_by_the_cli_the_runner_and_the_report(tmp_path,
     assert "towards-goal" in methods.names("paper")
     monkeypatch.chdir(tmp_path)
     cli = CliRunner()
-    result = cli.invoke(app, ["benchmark", "--task", "fake", "--methods", "towards-goal,halfway",
+    result = cli.invoke(app, ["benchmark", "--task", "fake", "--method", "towards-goal,halfway",
                               "--instances", "2", "--iterations", "2", "--out", "run"])  # fmt: skip
     assert result.exit_code == 0, result.output
     lines = (tmp_path / "run" / "results.jsonl").read_text().splitlines()
@@ -309,5 +309,5 @@ def test_one_registration_is_seen_by_the_cli_the_runner_and_the_report(tmp_path,
     options = cli.invoke(app, ["methods", "towards-goal"], env={"COLUMNS": "200"})
     assert "fraction" in options.output and "share of the error undone" in options.output
     # an unknown name is refused listing the registered one
-    refused = cli.invoke(app, ["benchmark", "--task", "fake", "--methods", "nope"])
+    refused = cli.invoke(app, ["benchmark", "--task", "fake", "--method", "nope"])
     assert refused.exit_code != 0 and "towards-goal" in refused.output

@@ -150,7 +150,7 @@ def test_a_task_that_cannot_record_refuses_by_name() -> None:
 
 def test_icpi_render_writes_the_file_and_says_what_it_did(tmp_path) -> None:
     out = tmp_path / "strip.png"
-    args = ["render", "--task", "slide-gc", "--seed", "1", "--theta", "0.1,0.3,0.7"]
+    args = ["render", "--task", "slide-gc", "--instance", "1", "--theta", "0.1,0.3,0.7"]
     size = ["--width", str(W), "--height", str(H), "--frames", "3"]
     result = CliRunner().invoke(app, [*args, "--out", str(out), *size])
     assert result.exit_code == 0, result.output

@@ -73,7 +73,7 @@ def build_task_dataset(
 
     check_count("--instances", instances, 1)
     check_count("--samples-per-instance", samples_per_instance, 1)
-    check_count("--first-seed", first_seed, 0)
+    check_count("--first-instance", first_seed, 0)
     task = icpi.tasks.make(task_name)
     chosen = builder or task.dataset_builder
     if chosen not in BUILDERS:
