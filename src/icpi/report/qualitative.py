@@ -39,6 +39,7 @@ from icpi.errors import InputError
 from icpi.experiments.store import to_jsonable
 from icpi.report.style import check_format, figure_path
 from icpi.report.summary import Run, display_name, load_run, run_models
+from icpi.tasks.render import GOAL_COLOR
 
 #: (frame times s, frames (H, W, 3) uint8) of `n` key frames of the rollout of `theta` on
 #: `instance`
@@ -290,8 +291,9 @@ def draw(
             )
             axis.plot(*end, "o", color=color, ms=7 if wide else 4, mec="k" if wide else color,
                       zorder=4)  # fmt: skip
-    ax.plot(*goal, marker="*", color="crimson", ms=16, mec="k", ls="none", zorder=3.5, label="goal")
-    zoom.plot(0, 0, marker="*", color="crimson", ms=16, mec="k", ls="none", zorder=3.5)
+    ax.plot(*goal, marker="*", color=GOAL_COLOR, ms=16, mec="k", ls="none", zorder=3.5,
+            label="goal")  # fmt: skip
+    zoom.plot(0, 0, marker="*", color=GOAL_COLOR, ms=16, mec="k", ls="none", zorder=3.5)
     if first.rollout is not None:
         ax.plot(
             *first.rollout.states[0],

@@ -29,7 +29,7 @@ A thin layer over `mujoco.Renderer` that adds what icpi needs from it:
   harmless traceback at exit).
 
 * **Goal markers**: `render(..., markers=[GoalMarker])` draws each goal into the frame (a
-  translucent crimson disc on a surface or sphere in the air, with an opaque centre), added
+  translucent magenta disc on a surface or sphere in the air, with an opaque centre), added
   to MuJoCo's scene after it is updated: it takes no part in the physics.
 * **Fitted views**: `fit_view` keeps a named camera's direction and field of view but aims
   and zooms it to frame a rollout tightly (every body over the recorded states, and
@@ -166,9 +166,11 @@ def camera_id(model: mujoco.MjModel, camera: str) -> int:
     return cid
 
 
-#: the goal markers' colour (RGBA): the crimson of the figures' goal star
-GOAL_RGBA = (0.86, 0.08, 0.24, 0.55)
-GOAL_CENTRE_RGBA = (0.86, 0.08, 0.24, 1.0)
+#: the goal markers' colour (RGBA), also the figures' goal star: magenta stands out against the
+#: red puck, the brown table, the green cloth and the grey sky of the scenes
+GOAL_COLOR = (0.85, 0.0, 0.85)
+GOAL_RGBA = (*GOAL_COLOR, 0.6)
+GOAL_CENTRE_RGBA = (*GOAL_COLOR, 1.0)
 #: a disc marker's half-thickness, and how far above its surface it floats (m)
 DISC_HALF_HEIGHT = 0.001
 

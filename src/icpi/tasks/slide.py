@@ -139,7 +139,7 @@ GC_APPROACH = 0.1
 TOOL = panda.Tool(radius=0.015, length=0.35, mass=0.6, contact_offset=0.006)
 
 #: radius of the goal's disc in renders, m (a small puck's)
-GOAL_MARKER_RADIUS = 0.025
+GOAL_MARKER_RADIUS = 0.03
 
 SLIDE_RADIUS = (0.025, 0.045)  #: m, uniform
 #: uniform; why these values: the module docstring, "Calibration"
