@@ -28,7 +28,10 @@ def invoke(*args: str):
     return runner.invoke(app, list(args))
 
 
-class ScriptedLLM:
+from icpi.llm.base import LanguageModel  # noqa: E402
+
+
+class ScriptedLLM(LanguageModel):
     """Answers every request with a small step; counts the requests that reach it."""
 
     name = "scripted"

@@ -6,6 +6,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from icpi.llm.base import LanguageModel
+
 
 def episode(
     task: str,
@@ -108,7 +110,7 @@ PAPER_METHODS = (
 )
 
 
-class ScriptedModel:
+class ScriptedModel(LanguageModel):
     """A language model that answers from a script: each request gets the next reply of
     `replies` (cycled); a reply it gave before for the same prompt and seed is marked as
     coming from a cache, as `icpi.llm.cache.CachedModel` would."""

@@ -53,6 +53,7 @@ from icpi.experiments.pools import (
     WorkerLostWarning,
     pool_for,
 )
+from icpi.experiments.prices import Price, PriceError, gather_prices
 from icpi.experiments.progress import BenchmarkProgress, progress_bar
 from icpi.experiments.run import run_benchmark
 from icpi.experiments.settings import (
@@ -89,6 +90,8 @@ __all__ = [
     "PandasMissing",
     "PlanRequest",
     "Pool",
+    "Price",
+    "PriceError",
     "ProcessPool",
     "RayPool",
     "ResumeError",
@@ -112,6 +115,7 @@ __all__ = [
     "count_records",
     "episode_stops",
     "estimate_run",
+    "gather_prices",
     "goal_region",
     "improve_plan",
     "load",

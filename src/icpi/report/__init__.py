@@ -8,11 +8,12 @@ figure, read from a run folder (``results.jsonl`` and ``config.json``, written b
 One module per job: :mod:`~icpi.report.summary` (episodes, cells and the summary of a run, as
 plain data: both the tables and the figures read runs through it),
 :mod:`~icpi.report.tables` (Table 1 and Table 2 as markdown, CSV, LaTeX and terminal tables,
-and `write_report`), :mod:`~icpi.report.plot` (the convergence plots),
-:mod:`~icpi.report.style` (each method's colour and marker, the figure formats),
-:mod:`~icpi.report.qualitative` (the paper's Fig. 4 for one episode), :mod:`~icpi.report.show`
-(an episode or one proposal as plain text: ``icpi show``), :mod:`~icpi.report.html` (the run
-as one self-contained web page) and :mod:`~icpi.report.tracking` (the run logged to MLflow).
+and `write_report`), :mod:`~icpi.report.usage` (LLM queries, tokens and cost per method and
+model), :mod:`~icpi.report.plot` (the convergence plots), :mod:`~icpi.report.style` (each
+method's colour and marker, the figure formats), :mod:`~icpi.report.qualitative` (the paper's
+Fig. 4 for one episode), :mod:`~icpi.report.show` (an episode or one proposal as plain text:
+``icpi show``), :mod:`~icpi.report.html` (the run as one self-contained web page) and
+:mod:`~icpi.report.tracking` (the run logged to MLflow).
 """
 
 from icpi.report.html import write_html
@@ -31,6 +32,7 @@ from icpi.report.summary import (
 )
 from icpi.report.tables import ReportFiles, rich_tables, write_report
 from icpi.report.tracking import Logged, TrackingError, log_to_mlflow
+from icpi.report.usage import UsageRow, usage_rows
 
 __all__ = [
     "FORMATS",
@@ -43,6 +45,7 @@ __all__ = [
     "ShowError",
     "Summary",
     "TrackingError",
+    "UsageRow",
     "check_format",
     "convergence_plot",
     "llm_usage",
@@ -54,6 +57,7 @@ __all__ = [
     "show_text",
     "summarise",
     "summarise_run",
+    "usage_rows",
     "write_html",
     "write_report",
 ]

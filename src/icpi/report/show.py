@@ -32,7 +32,12 @@ from icpi.report.summary import Run, cost_units, display_name, run_models
 #: proposal keys shown in their own sections (the rest are listed as "recorded")
 _SHOWN_KEYS = frozenset(
     {"prompt", "attempts", "n_attempts", "neighbours", "distances", "fallback", "model",
-     "repeats", "requested_theta", "clipped", "delta"}
+     "repeats", "requested_theta", "clipped", "delta", "messages", "usage"}
+)  # fmt: skip
+#: an attempt's keys shown on its own lines
+_ATTEMPT_KEYS = frozenset(
+    {"round", "temperature", "seed", "constrained", "cached", "reply", "parse_error", "value",
+     "usage"}
 )  # fmt: skip
 
 
@@ -253,6 +258,20 @@ def _gutter(prompt: str, proposal: Mapping[str, Any]) -> list[str]:
     return [f"  {m.rjust(width)} | {line}".rstrip() for m, line in zip(marks, lines, strict=True)]
 
 
+def _short(text: str, limit: int = 160) -> str:
+    return text if len(text) <= limit else text[: limit - 4] + " ..."
+
+
+def _tokens(usage: Any) -> str:
+    """ "1234 in, 8 out" from a usage record with token counts; "" without them."""
+    if not isinstance(usage, Mapping):
+        return ""
+    prompt, completion = usage.get("prompt_tokens"), usage.get("completion_tokens")
+    if prompt is None or completion is None:
+        return ""
+    return f"{prompt} in, {completion} out"
+
+
 def _attempt_lines(attempts: Sequence[Any]) -> list[str]:
     lines = []
     for number, attempt in enumerate(attempts, start=1):
@@ -265,12 +284,10 @@ def _attempt_lines(attempts: Sequence[Any]) -> list[str]:
             f"  {number}. round {attempt.get('round')}, temperature {attempt.get('temperature')}, "
             f"seed {attempt.get('seed')}{grammar}, {source}"
         )
-        extra = {
-            k: v
-            for k, v in attempt.items()
-            if k not in {"round", "temperature", "seed", "constrained", "cached", "reply",
-                         "parse_error", "value"}
-        }  # fmt: skip
+        extra = {k: v for k, v in attempt.items() if k not in _ATTEMPT_KEYS and v is not None}
+        tokens = _tokens(attempt.get("usage"))
+        if tokens:
+            extra = {"tokens": tokens, **extra}
         reply = attempt.get("reply")
         lines.append(f"     reply:  {json.dumps(reply) if reply is not None else 'none (no text)'}")
         if attempt.get("parse_error"):
@@ -278,7 +295,9 @@ def _attempt_lines(attempts: Sequence[Any]) -> list[str]:
         else:
             lines.append(f"     parsed: {_vector(attempt.get('value'))}")
         if extra:
-            shown = ", ".join(f"{k} {json.dumps(v)}" for k, v in extra.items())
+            shown = ", ".join(
+                f"{k} {v if k == 'tokens' else _short(json.dumps(v))}" for k, v in extra.items()
+            )
             lines.append(f"     also:   {shown}")
     return lines
 
@@ -320,14 +339,30 @@ def proposal_text(
                     "distance to the query in the neighbour index's normalised coordinates"
                 )
             lines += ["", emphasis(f"prompt ({about}):"), *_gutter(prompt, proposal)]
+        messages = proposal.get("messages")
+        if isinstance(messages, list):
+            lines += ["", emphasis(f"chat messages ({len(messages)}):")]
+            for message in messages:
+                if not isinstance(message, Mapping):
+                    continue
+                role, content = message.get("role"), message.get("content")
+                if content == prompt:
+                    lines.append(f"  {role}: the prompt above, byte for byte")
+                else:
+                    lines.append(f"  {role}:")
+                    lines += _gutter(str(content), {})
         attempts = proposal.get("attempts")
         if isinstance(attempts, list):
             cached = sum(bool(a.get("cached")) for a in attempts if isinstance(a, Mapping))
+            usage = proposal.get("usage")
+            asked = isinstance(usage, Mapping) and bool(usage.get("queries"))
+            tokens = _tokens(usage) if asked else ""  # cached replies cost no tokens
             lines += [
                 "",
                 emphasis(
                     f"attempts ({len(attempts)}: {cached} from the response cache, "
-                    f"{_count(len(attempts) - cached, 'model call')}):"
+                    f"{_count(len(attempts) - cached, 'model call')}"
+                    f"{'; tokens ' + tokens if tokens else ''}):"
                 ),
                 *_attempt_lines(attempts),
             ]

@@ -178,18 +178,23 @@ class LlmUsage:
 
 
 def llm_usage(records: Iterable[Mapping[str, Any]]) -> LlmUsage:
-    """Count the LLM proposals of `records`, their replies, cache hits and fallbacks."""
-    proposals = replies = cached = fallbacks = 0
-    for record in records:
-        proposal = record.get("proposal")
-        if not isinstance(proposal, Mapping) or not isinstance(proposal.get("attempts"), list):
-            continue
-        attempts = [a for a in proposal["attempts"] if isinstance(a, Mapping)]
-        proposals += 1
-        replies += len(attempts)
-        cached += sum(bool(a.get("cached")) for a in attempts)
-        fallbacks += bool(proposal.get("fallback"))
-    return LlmUsage(proposals, replies, cached, fallbacks)
+    """The LLM proposals of `records`, their replies, how many the response cache served, and
+    the fallbacks: the usage table's totals (`icpi.report.usage.usage_rows`, one count)."""
+    from icpi.report.usage import usage_rows
+
+    records = list(records)
+    rows = usage_rows(records)
+    fallbacks = sum(
+        bool(r["proposal"].get("fallback"))
+        for r in records
+        if r.get("model") is not None and isinstance(r.get("proposal"), Mapping)
+    )
+    return LlmUsage(
+        proposals=sum(r.proposals for r in rows),
+        replies=sum(r.queries + r.cached for r in rows),
+        cached=sum(r.cached for r in rows),
+        fallbacks=fallbacks,
+    )
 
 
 @dataclass
@@ -207,6 +212,9 @@ class Summary:
     models: list[str] = field(default_factory=list)
     #: how the run's LLM proposals were answered (cache hits, model calls)
     llm: LlmUsage = field(default_factory=LlmUsage)
+    #: LLM queries, tokens and cost per (method, model) (`icpi.report.usage.UsageRow`), filled
+    #: by `icpi.report.write_report`
+    usage: list = field(default_factory=list)
 
     def cell(self, row: Row, task: str) -> Cell | None:
         return self.cells.get((row, task))
