@@ -54,8 +54,8 @@ def test_the_run_is_logged_with_its_config_metrics_and_files(logged):
     assert run.data.tags["icpi.run_folder"] == str(folder.resolve())
     assert run.info.run_name == "run" and run.info.status == "FINISHED"
     files = {f.path for f in client.list_artifacts(result.run_id)}
-    assert {"config.json", "table.md", "table.csv", "table.tex", "convergence.png",
-            "convergence_log.png", "report.html"} <= files  # fmt: skip
+    assert {"config.json", "table.md", "table.csv", "table.tex", "usage.md", "usage.csv",
+            "convergence.png", "convergence_log.png", "report.html"} <= files  # fmt: skip
     assert result.artifacts == len(files)
     local = root / "mlruns" / "artifacts"
     assert any(local.rglob("table.csv"))  # the artifacts are local files

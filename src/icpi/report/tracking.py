@@ -33,6 +33,7 @@ keep letters, digits, ``_ - . /`` and spaces; any other character becomes ``_``.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import re
 from collections.abc import Mapping
@@ -51,7 +52,8 @@ DEFAULT_STORE = Path("mlruns")
 PARAM_LIMIT = 6000
 #: the report files logged as artifacts when present (plots in any of the formats)
 ARTIFACTS = (
-    "table.md", "table.csv", "table.tex", "table2.md", "table2.tex", "report.html",
+    "table.md", "table.csv", "table.tex", "table2.md", "table2.tex", "usage.md", "usage.csv",
+    "report.html",
     *(f"{name}.{fmt}" for name in ("convergence", "convergence_log")
       for fmt in ("png", "pdf", "svg")),
 )  # fmt: skip
@@ -116,6 +118,8 @@ def log_to_mlflow(
     """Log a run folder to MLflow (module docstring); `out` is the folder holding the
     report's files when they were written elsewhere (``icpi report --out``)."""
     mlflow = _mlflow()
+    # its INFO lines (creating the store's tables) say nothing the summary does not
+    logging.getLogger("mlflow").setLevel(logging.WARNING)
     from mlflow.entities import Metric, Param, RunTag
     from mlflow.tracking import MlflowClient
 
