@@ -50,6 +50,7 @@ class FixedGoalTask(Task):
     cost_unit = property(lambda self: self.inner.cost_unit)
     deterministic = property(lambda self: self.inner.deterministic)
     camera = property(lambda self: self.inner.camera)
+    fit_camera = property(lambda self: self.inner.fit_camera)
     state_labels = property(lambda self: self.inner.state_labels)
     dataset_builder = property(lambda self: self.inner.dataset_builder)
     goal_region = property(lambda self: self.inner.goal_region)
