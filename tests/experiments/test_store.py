@@ -15,11 +15,12 @@ from experiment_fakes import (
     FakeTask,
     HalfwayMethod,
     OvershootMethod,
+    assert_records_agree,
 )
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from icpi.experiments import TaskPlan, read_config, read_results, run_benchmark
+from icpi.experiments import NumericsWarning, TaskPlan, read_config, read_results, run_benchmark
 from icpi.experiments.store import (
     CONFIG_SCHEMA,
     RECORD_FIELDS,
@@ -228,7 +229,10 @@ def test_a_format1_folder_reads_as_format2(tmp_path):
     assert "model" not in config
 
 
+@pytest.mark.numerics
 def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
+    """The format-1 folder was recorded on another machine (an AVX-512 CPU, numerics unknown
+    to its records): it resumes within the task's tolerance and says so."""
     folder = tmp_path / "old"
     shutil.copytree(FORMAT1_RUN, folder)
     path = folder / "results.jsonl"
@@ -237,16 +241,37 @@ def test_a_format1_folder_resumes_to_the_records_of_a_new_run(tmp_path, run):
     keep = [line for line in lines if json.loads(line)["instance"] == 0]
     keep += [line for line in lines if json.loads(line)["instance"] == 1][:3]
     path.write_text("\n".join(keep) + "\n")
-    run_benchmark(plans(), instances=[0, 1], iterations=3, out=folder)
+    with pytest.warns(NumericsWarning, match="unknown"):
+        run_benchmark(plans(), instances=[0, 1], iterations=3, out=folder)
     assert path.read_text().splitlines()[: len(keep)] == keep
 
     def key(r):
         return (r["method"], r["instance"], r["iteration"])
 
-    def strip(records):
-        return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in records), key=key)
+    resumed = sorted(read_results(folder), key=key)
+    assert_records_agree(
+        resumed, sorted(read_results(run), key=key), FakeTask.outcome_tolerance.atol
+    )
+    # the old records name no numerics; the new ones this process's; the first new record of
+    # each replayed episode notes the replay
+    old = {key(json.loads(line)) for line in keep}
+    assert all((r["numerics"] is None) == (key(r) in old) for r in resumed)
+    notes = [(key(r), r["replay"]) for r in resumed if r["replay"] is not None]
+    assert [k for k, _ in notes] == [("halfway", 1, 3)]  # the one partial episode
+    note = notes[0][1]
+    assert note["iterations"] == 3 and note["recorded_numerics"] == [None]
+    assert note["max_difference"]["cost"] <= note["tolerance"] == FakeTask.outcome_tolerance.atol
 
-    assert strip(read_results(folder)) == strip(read_results(run))
+
+def test_a_format2_record_reads_as_format3(run):
+    (record,) = [r for r in read_results(run) if r["method"] == "halfway"][:1]
+    added = ("api", "format", "numerics", "replay")  # the keys format 3 added
+    old = {k: v for k, v in record.items() if k not in added}
+    upgraded = check_record("x", json.loads(dump_line(old)))
+    assert tuple(upgraded) == RECORD_FIELDS
+    assert upgraded["numerics"] is None and upgraded["replay"] is None
+    assert upgraded["format"] == 3 and upgraded["api"] is None  # a method without a model
+    assert {k: v for k, v in upgraded.items() if k not in added} == old
 
 
 def test_a_format2_folder_reads_its_openai_models_as_raw_completion_and_resumes(tmp_path):
@@ -273,7 +298,8 @@ def test_a_format2_folder_reads_its_openai_models_as_raw_completion_and_resumes(
     (old / "config.json").write_text(json.dumps(config))
     lines = []
     for record in new_records[:5]:  # stopped part-way
-        record = {k: v for k, v in record.items() if k not in ("api", "format")}
+        record = {k: v for k, v in record.items()
+                  if k not in ("api", "format", "numerics", "replay")}  # fmt: skip
         if record["model"]:
             record["model"] = "openai:m@http://127.0.0.1:9/v1"
         lines.append(dump_line(record))
@@ -289,10 +315,7 @@ def test_a_format2_folder_reads_its_openai_models_as_raw_completion_and_resumes(
     def key(r):
         return (r["method"], r["instance"], r["iteration"])
 
-    def strip(records):
-        return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in records), key=key)
-
-    assert strip(read_results(old)) == strip(new_records)
+    assert_records_agree(sorted(read_results(old), key=key), sorted(new_records, key=key), atol=0.0)
     # a format-3 folder's openai: is chat and stays so
     config["format"], config["models"] = 3, ["openai:m@http://127.0.0.1:9/v1"]
     (old / "config.json").write_text(json.dumps(config))
@@ -339,6 +362,12 @@ RECORDS = st.fixed_dictionaries(
         "times": st.none() | VEC,
         "api": st.none() | st.sampled_from(["chat", "completions"]),
         "format": st.just(3),
+        "numerics": st.none()
+        | st.fixed_dictionaries(
+            {"id": st.text(min_size=1, max_size=12)},
+            optional={"numpy": st.text(max_size=6), "blas": st.lists(st.text(max_size=8))},
+        ),
+        "replay": st.none() | st.dictionaries(st.text(max_size=5), FINITE, max_size=3),
         "propose_s": st.floats(0, 1e6),
         "rollout_s": st.floats(0, 1e6),
         "time": st.text(max_size=25),

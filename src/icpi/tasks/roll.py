@@ -93,6 +93,7 @@ from icpi.tasks.base import (
     coordinates,
     interactions_paragraph,
 )
+from icpi.tasks.numerics import Tolerance
 from icpi.tasks.real.camera import PinholeCamera
 from icpi.tasks.real.tracker import BallTracker, TrackingError
 from icpi.tasks.render import Renderer
@@ -689,6 +690,11 @@ class RollGoalTask(Task):
     version = VERSION
     cost_unit = "px"
     error_bound = float(max(IMAGE_SIZE))
+    #: px: tracked pixels were identical under other BLAS kernels and after 1e-12 changes of
+    #: theta or of the start state (the image quantises them away); a renderer that rounds
+    #: every colour one level (of 255) differently moved them by up to 0.004 px: about 10
+    #: times that (0.05 px = 0.2 mm on the cloth; docs/reproducibility.md)
+    outcome_tolerance = Tolerance(0.05)
     image_size = IMAGE_SIZE
     #: `icpi dataset build` uses the hindsight builder for this task (paper Sec. 4.4)
     dataset_builder = "hindsight"
