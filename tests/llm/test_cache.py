@@ -18,10 +18,12 @@ from icpi.llm.cache import (
     CACHE_FILE,
     CachedModel,
     CacheError,
+    CacheWarning,
     ResponseCache,
     cache_info,
     clear_cache,
     default_cache_dir,
+    reply_checksum,
     request_key,
 )
 from icpi.llm.openai_compat import OpenAICompatible
@@ -220,6 +222,48 @@ def test_several_processes_writing_at_once_agree_on_every_reply(tmp_path):
         assert answer.endswith(f":{i}") and answer.split(":")[0] in {"p0", "p1", "p2", "p3"}
 
 
+def test_a_runaway_reply_is_cut_to_the_maximum_before_it_is_stored(tmp_path):
+    from icpi.llm.base import MAX_REPLY_CHARS
+
+    class Runaway(LanguageModel):
+        name = "runaway"
+
+        def generate(self, request):
+            return Completion(text="0.1 0.2 0.3" + " " * (3 * 1024 * 1024))
+
+    model = CachedModel(Runaway(), ResponseCache(tmp_path))
+    fresh = model.generate(REQUEST)
+    assert len(fresh.text) == MAX_REPLY_CHARS and fresh.truncated_from == 3 * 1024 * 1024 + 11
+    assert len(model.generate(REQUEST).text) == MAX_REPLY_CHARS
+    assert cache_info(tmp_path).size_bytes < 1024 * 1024
+
+
+def test_a_changed_reply_is_dropped_with_one_warning_line(tmp_path):
+    inner = CountingModel()
+    model = CachedModel(inner, ResponseCache(tmp_path))
+    model.generate(REQUEST)
+    with sqlite3.connect(tmp_path / CACHE_FILE) as db:
+        db.execute("UPDATE replies SET reply = '-0.999'")
+    with pytest.warns(CacheWarning, match="does not match its checksum") as caught:
+        again = model.generate(REQUEST)
+    assert again.text == "reply 2 to INPUTS;" and not again.cached and inner.calls == 2
+    assert "\n" not in str(caught[0].message)
+    assert model.generate(REQUEST).cached  # the fresh reply is stored again
+
+
+def test_a_busy_cache_is_busy_not_corrupt(tmp_path):
+    ResponseCache(tmp_path).close()
+    holder = sqlite3.connect(tmp_path / CACHE_FILE, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        with pytest.raises(CacheError, match="another process holds its write lock") as caught:
+            ResponseCache(tmp_path, busy_timeout_s=0.2)
+        assert caught.value.kind == "busy" and "icpi cache clear" not in str(caught.value)
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+
+
 # ----------------------------------------------------------------------------- chat and format
 
 
@@ -291,9 +335,31 @@ def test_a_format1_cache_is_migrated_and_its_replies_still_served(tmp_path):
     assert (served.text, served.cached, served.usage) == ("old reply", True, None)
     assert inner.calls == 0
     with sqlite3.connect(path) as db:
-        assert db.execute("SELECT value FROM meta").fetchone() == ("2",)
+        assert db.execute("SELECT value FROM meta").fetchone() == ("3",)
         columns = [row[1] for row in db.execute("PRAGMA table_info(replies)")]
-    assert columns == ["key", "model", "reply", "created", "details"]
+        (checksum,) = db.execute("SELECT checksum FROM replies").fetchone()
+    assert columns == ["key", "model", "reply", "created", "details", "checksum", "truncated_from"]
+    assert checksum == reply_checksum(key, "old reply", None)  # checksummed as it was
     ResponseCache(tmp_path).close()  # opening a migrated file again changes nothing
     fresh = CachedModel(inner, ResponseCache(tmp_path)).generate(replace(REQUEST, prompt="new"))
     assert fresh.cached is False and inner.calls == 1
+
+
+def test_a_format2_cache_is_migrated_and_its_details_checksummed(tmp_path):
+    path = tmp_path / CACHE_FILE
+    details = '{"finish_reason": "stop", "system_fingerprint": null, "usage": null}'
+    with sqlite3.connect(path) as db:  # the layout icpi wrote before checksums
+        db.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        db.execute("INSERT INTO meta VALUES ('format', '2')")
+        db.execute("CREATE TABLE replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
+                   "reply TEXT NOT NULL, created TEXT NOT NULL, details TEXT)")  # fmt: skip
+        key = request_key(CountingModel().cache_identity(), REQUEST)
+        db.execute("INSERT INTO replies VALUES (?, 'counting', 'old', 'then', ?)", (key, details))
+    served = CachedModel(CountingModel(), ResponseCache(tmp_path)).generate(REQUEST)
+    assert (served.text, served.finish_reason) == ("old", "stop")
+    with sqlite3.connect(path) as db:  # a changed detail fails the checksum like a reply
+        db.execute('UPDATE replies SET details = \'{"finish_reason": "length"}\'')
+    with pytest.warns(CacheWarning):
+        assert CachedModel(CountingModel(), ResponseCache(tmp_path)).generate(REQUEST).text == (
+            "reply 1 to INPUTS;"
+        )

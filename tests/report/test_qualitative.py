@@ -179,11 +179,11 @@ def test_titles_use_the_tables_labels_and_name_the_parameters_with_units(run_fol
     from matplotlib.figure import Figure
 
     saved = []
-    monkeypatch.setattr(Figure, "savefig", lambda fig, path, **kw: saved.append((fig, path)))
-    qualitative_figure(run_folder, task="fake", instance=1, method="icpi", frames=Frames(),
-                       n_frames=2, fmt="svg")  # fmt: skip
-    ((fig, path),) = saved
-    assert path == run_folder / "qualitative-fake-icpi-1.svg"
+    monkeypatch.setattr(Figure, "savefig", lambda fig, fh, **kw: saved.append((fig, kw)))
+    path = qualitative_figure(run_folder, task="fake", instance=1, method="icpi",
+                              frames=Frames(), n_frames=2, fmt="svg")  # fmt: skip
+    ((fig, options),) = saved
+    assert path == run_folder / "qualitative-fake-icpi-1.svg" and options["format"] == "svg"
     titles = [ax.get_title(loc) for ax in fig.axes for loc in ("center", "left")]
     text = " ".join(t for t in titles if t)
     # "icpi" is registered here as "ICPI" (the method registry's label, as in the tables)

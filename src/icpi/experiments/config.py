@@ -15,6 +15,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from icpi.errors import storage_error
 from icpi.experiments.plans import RunnerError, TaskPlan
 from icpi.experiments.store import (
     FORMAT,
@@ -82,9 +83,22 @@ def make_config(
             plan.task.name: str(plan.dataset_file) if plan.dataset_file else None for plan in plans
         },
         "cost_units": {plan.task.name: str(plan.task.cost_unit) for plan in plans},
+        "cache": _cache_dir(plans),
         "created": utc_now(),
         "format": FORMAT,
     }
+
+
+def _cache_dir(plans: Sequence[TaskPlan]) -> str | None:
+    """The response cache directory the run's models use (None: no model, or no cache)."""
+    from icpi.llm import default_cache_dir
+
+    if not any(m.uses_llm for p in plans for m in p.methods.values()):
+        return None
+    option = next((p.model_options.get("cache") for p in plans if p.model_options), None)
+    if option is False or option is None:
+        return None
+    return str(default_cache_dir() if option is True else Path(option))
 
 
 def _constrain(plans: Sequence[TaskPlan]) -> str:
@@ -135,7 +149,10 @@ def prepare_folder(out: str | Path, config: Mapping[str, Any]) -> Path:
                 f"{out} holds {RESULTS_FILE} but no config.json; refusing to append to results "
                 "of unknown settings; choose another --out"
             )
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise storage_error(exc, out, "nothing was written") from None
         write_config(out, config)
         return out
     differing = config_differences(old, config)

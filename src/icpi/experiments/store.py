@@ -4,11 +4,14 @@ A run folder holds
 
 * ``config.json`` -- what was asked for (written by :func:`icpi.experiments.config.make_config`;
   fields below). All keys but the informative ones (``created``, ``dataset_files``,
-  ``cost_units``, ``format``, ``executor``) must be equal for a run to be resumed.
+  ``cost_units``, ``format``, ``executor``, ``cache``) must be equal for a run to be resumed.
 * ``results.jsonl`` -- one JSON object per executed iteration (fields below), appended,
   flushed and fsynced as soon as the iteration is done, so a killed run loses at most the
   iterations in flight.
-* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`).
+* the report's files (``table.md``, ``table.csv``, ... -- :mod:`icpi.report.tables`);
+* ``run.lock`` -- the lock the run writing the folder holds (:mod:`icpi.experiments.locks`);
+* ``executions.jsonl`` -- for a real system, every executor call's intent and outcome
+  (:mod:`icpi.experiments.executions`).
 
 Both files are checked on read against the schemas below (:data:`RECORD_SCHEMA`,
 :data:`CONFIG_SCHEMA`, the one place the formats are written down: the tables here are
@@ -73,7 +76,7 @@ from typing import Any
 
 import numpy as np
 
-from icpi.errors import InputError
+from icpi.errors import InputError, storage_error, write_atomically
 from icpi.tasks.numerics import is_fingerprint
 
 CONFIG_FILE = "config.json"
@@ -338,13 +341,20 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         since=2,
         required=False,
     ),
+    Field(
+        "cache",
+        STR | NULL,
+        "the response cache directory the run's models used (null: none); informative",
+        since=2,
+        required=False,
+    ),
     Field("created", STR, "UTC ISO 8601 time the run started (informative)"),
     Field("format", POSITIVE, "format of the folder's files (see above); informative", since=2),
 )
 
 #: config keys that are informative only: they may differ when a run is resumed
 INFORMATIVE_CONFIG_KEYS = frozenset(
-    {"created", "dataset_files", "cost_units", "format", "executor"}
+    {"created", "dataset_files", "cost_units", "format", "executor", "cache"}
 )
 
 
@@ -649,44 +659,67 @@ def count_records(results: str | Path) -> int:
 
 
 class ResultWriter:
-    """Appends records to a results file, each one checked, flushed and fsynced before
-    returning."""
+    """Appends records to a results file, each one checked, written whole, flushed and
+    fsynced before returning. A write that fails (a full disk) is cut back off the file and
+    raised as one `StorageError` line: the file then holds exactly the records before it."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._fh = None
+        self._fd: int | None = None
+        self.count = 0
+
+    def _kept(self) -> str:
+        return (
+            f"the {self.count} record(s) before it are kept; free space (or make the folder "
+            "writable) and resume"
+        )
 
     def open(self) -> list[dict]:
         """Open for appending; returns the records already there (cut-off line removed)."""
         existing: list[dict] = []
-        if self.path.exists():
-            result = _read(self.path)
-            existing = result.records
-            if result.dropped_last_line:
-                with open(self.path, "r+b") as fh:
-                    fh.truncate(result.good_bytes)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-        self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
+        try:
+            if self.path.exists():
+                result = _read(self.path)
+                existing = result.records
+                if result.dropped_last_line:
+                    with open(self.path, "r+b") as fh:
+                        fh.truncate(result.good_bytes)
+                        fh.flush()
+                        os.fsync(fh.fileno())
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise storage_error(exc, self.path, "nothing was written") from None
+        self.count = len(existing)
         return existing
 
     def write(self, record: Mapping[str, Any]) -> dict:
         """Append one record, checked against the schema first (a reader must accept it);
         returns it as a reader will see it."""
-        if self._fh is None:
+        if self._fd is None:
             raise RuntimeError("ResultWriter.write before open")
         line = dump_line(record)
         written = parse_line(line)
         check_fields(f"a record for {self.path}", written, RECORD_SCHEMA)
-        self._fh.write(line + "\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        data = (line + "\n").encode("utf-8")
+        size = os.fstat(self._fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self._fd, view) :]
+            os.fsync(self._fd)
+        except OSError as exc:
+            try:  # the file ends with the last whole record again
+                os.ftruncate(self._fd, size)
+            except OSError:  # pragma: no cover - a reader drops a cut-off last line anyway
+                pass
+            raise storage_error(exc, self.path, self._kept()) from None
+        self.count += 1
         return written
 
     def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
     def __enter__(self) -> ResultWriter:
         return self
@@ -696,17 +729,12 @@ class ResultWriter:
 
 
 def write_config(folder: str | Path, config: Mapping[str, Any]) -> Path:
-    """Write config.json atomically (temporary file, fsync, rename)."""
+    """Write config.json atomically (temporary file, fsync, rename; the temporary file is
+    removed when that fails)."""
     path = Path(folder) / CONFIG_FILE
     check_config(f"the config for {path}", to_jsonable(config))
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(to_jsonable(config), fh, indent=2, sort_keys=True, allow_nan=False)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
-    return path
+    text = json.dumps(to_jsonable(config), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return write_atomically(path, text, kept="nothing of the run was written")
 
 
 def read_config(folder: str | Path) -> dict | None:
@@ -737,20 +765,37 @@ def episode_key(record: Mapping[str, Any]) -> EpisodeKey:
     )
 
 
-def group_episodes(records: Iterable[Mapping[str, Any]]) -> dict[EpisodeKey, list[dict]]:
-    """Records grouped by episode, in iteration order, refusing duplicates and gaps."""
+def group_episodes(
+    records: Iterable[Mapping[str, Any]],
+    *,
+    iterations: int | None = None,
+    folder: str | Path | None = None,
+) -> dict[EpisodeKey, list[dict]]:
+    """Records grouped by episode, in iteration order, refusing duplicates and gaps.
+
+    `iterations` (K) and `folder` (the run folder) make the refusal exact: it names the
+    iterations an episode may hold (0..K) and the command that repairs the folder."""
     episodes: dict[EpisodeKey, list[dict]] = {}
     for record in records:
         episodes.setdefault(episode_key(record), []).append(dict(record))
     for (task, method, model, instance), recs in episodes.items():
         recs.sort(key=lambda r: int(r["iteration"]))
-        iterations = [int(r["iteration"]) for r in recs]
-        if iterations != list(range(len(recs))):
+        found = [int(r["iteration"]) for r in recs]
+        if found != list(range(len(recs))):
             shown = f" model={model!r}" if model is not None else ""
+            listed = ", ".join(map(str, found[:20])) + (", ..." if len(found) > 20 else "")
+            duplicated = len(set(found)) != len(found)
+            problem = "duplicated" if duplicated else "missing"
+            if iterations is not None:
+                expected = f"0..{iterations} at most (K = {iterations})"
+            else:
+                expected = "0, 1, 2, ..."
+            run = str(folder) if folder is not None else "RUN"
             raise StoreError(
                 f"episode task={task!r} method={method!r}{shown} instance={instance} has "
-                f"iterations {iterations}; expected 0..{len(recs) - 1} once each (duplicated "
-                "or missing records)"
+                f"iterations [{listed}]: {problem} records; expected {expected}, each once and "
+                f"in order (two runs wrote the folder at once?). `icpi repair {run}` keeps the "
+                "first record of each iteration and moves the others aside"
             )
     return episodes
 

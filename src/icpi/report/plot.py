@@ -29,6 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from icpi.errors import storage_error, write_atomically
 from icpi.report.style import figure_path, row_style
 from icpi.report.summary import Row, Summary
 
@@ -73,10 +74,7 @@ def convergence_plot(
     """Save the convergence plot of every task of `summary` at `path` (`log`: on a
     logarithmic cost axis); `fmt` ("png", "pdf", "svg") replaces the suffix of `path`, else
     the suffix says the format. Returns the path written."""
-    path = figure_path(path, fmt)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    convergence_figure(summary, log=log).savefig(path, dpi=DPI)
-    return path
+    return save_figure(convergence_figure(summary, log=log), figure_path(path, fmt))
 
 
 def convergence_figure(summary: Summary, *, log: bool = False) -> Figure:
@@ -137,3 +135,15 @@ def convergence_figure(summary: Summary, *, log: bool = False) -> Figure:
     scale = ", log scale" if log else ""
     fig.suptitle(f"Best cost so far (mean over instances, band: ±1 s.e.{scale})")
     return fig
+
+
+def save_figure(fig: Figure, path: Path, kept: str = "the run's records are unchanged") -> Path:
+    """Write `fig` at `path` in the format its suffix names (PNG at `DPI`, PDF, SVG), whole or
+    not at all (a full disk or a read-only folder is one StorageError line naming the path and
+    that `kept` was kept)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise storage_error(exc, path, kept) from None
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    return write_atomically(path, lambda fh: fig.savefig(fh, format=fmt, dpi=DPI), kept=kept)

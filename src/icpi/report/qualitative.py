@@ -39,6 +39,7 @@ from matplotlib.figure import Figure
 from icpi.errors import InputError
 from icpi.experiments.episodes import ResumeError, check_reexecution
 from icpi.experiments.store import to_jsonable
+from icpi.report.plot import save_figure
 from icpi.report.style import check_format, figure_path
 from icpi.report.summary import Run, display_name, load_run, run_models
 from icpi.tasks.render import GOAL_COLOR
@@ -344,9 +345,7 @@ def draw(
             frame_ax.set_xlabel(f"t = {t:.2f} s{marked}", fontsize="small")
             if col == 0:
                 frame_ax.set_title(title, fontsize="small", loc="left")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=150)
-    return path
+    return save_figure(fig, path)
 
 
 def _zoom_radius(its: Sequence[Iteration]) -> float:
