@@ -4,11 +4,11 @@
     icpi methods            # the registered methods; `icpi methods icpi`: its options
     icpi benchmark --preset quickstart
     icpi benchmark --task slide --task slide-gc --instances 10 --iterations 20 \
-        --methods icpi,knn-5 --model openai:gpt-4o@https://api.openai.com/v1 --out runs/a
+        --method icpi,knn-5 --model openai:gpt-4o@https://api.openai.com/v1 --out runs/a
     icpi benchmark --out runs/a          # resume an interrupted run with its own settings
     icpi report runs/a
     icpi dataset build --task slide
-    icpi render --task slide --seed 0 --theta 0.0,0.3,0.6 --out push.mp4
+    icpi render --task slide --instance 0 --theta 0.0,0.3,0.6 --out push.mp4
 
 A thin shell over the package fronts (`icpi.experiments`, `icpi.report`, `icpi.tasks`,
 `icpi.data`, `icpi.methods`, `icpi.llm`). Bad input is one message naming the value and what
@@ -20,7 +20,7 @@ from __future__ import annotations
 import sys
 import time
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -49,6 +49,25 @@ for name, group in (("dataset", dataset_app), ("figure", figure_app), ("cache", 
 console = Console()
 err_console = Console(stderr=True)
 
+
+def _flags_show_no_value() -> None:
+    """typer prints every option's type in the help, ``<bool>`` for flags too, as though
+    ``--dry-run true`` were accepted; a flag takes no value, so its help shows none."""
+    from typer.core import TyperOption
+
+    shown = TyperOption.display_type_rich
+    if getattr(shown, "icpi_flags", False):
+        return
+
+    def display_type_rich(self: TyperOption, ctx: typer.Context) -> str | None:
+        return None if self.is_flag else shown(self, ctx)
+
+    display_type_rich.icpi_flags = True  # type: ignore[attr-defined]
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_flags_show_no_value()
+
 # Every option, declared once (its help is what `--help` prints), one or two lines each.
 # fmt: off
 Opt, Arg = typer.Option, typer.Argument
@@ -67,8 +86,8 @@ Instances = Annotated[int | None, Opt(help="Held-out instances N, seeds S..S+N-1
     "the preset's).")]
 Iterations = Annotated[int | None, Opt(help="Iterations K after theta_0 (default 10, or the "
     "preset's).")]
-Methods = Annotated[list[str] | None, Opt("--methods", "-m", help="Methods, comma-separated "
-    "(default: all).")]
+Methods = Annotated[list[str] | None, Opt("--method", "-m", help="Methods to run, comma-separated "
+    "or repeated (default: all).")]
 Models = Annotated[list[str] | None, Opt(help="LLM spec: embedded (default) | openai:MODEL "
     "(chat) | openai:MODEL@URL | openai-text:MODEL[@URL] (raw completion). Repeat it to run "
     "every LLM method once per model on the same instances.")]
@@ -111,11 +130,25 @@ QueryLatency = Annotated[float | None, Opt(help="--dry-run: seconds one endpoint
     "(default 1.5, a guess).")]
 ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
     '"COMMAND" that executes a rollout, or manual.')]
-# report, figure qualitative
+# the spellings of the first release, kept for one more (hidden; a note names the new one)
+OldMethods = Annotated[list[str] | None, Opt("--methods", hidden=True)]
+OldSeed = Annotated[int | None, Opt("--seed", hidden=True)]
+OldFirstSeed = Annotated[int | None, Opt("--first-seed", hidden=True)]
+# report, figure qualitative, show
 ReportOut = Annotated[Path | None, Opt(help="Where to save table and plot (default: the run "
     "folder).")]
+FigureFormat = Annotated[str, Opt("--format", help="File format of the figures: png | pdf | "
+    "svg.")]
+Html = Annotated[bool, Opt("--html", help="Also write report.html: tables, plots and "
+    "a page per episode with its prompts and replies (self-contained, opens offline).")]
+Videos = Annotated[bool, Opt("--videos", help="With --html: render each episode's "
+    "best rollout of a simulated task as a video beside report.html (MUJOCO_GL=egl or osmesa).")]
+Mlflow = Annotated[str | None, Opt(metavar="[STORE]", help="Log the run to MLflow: config, best "
+    "cost per iteration of every episode, tables and plots, into STORE: a folder (default "
+    "./mlruns: a local SQLite store and its artifacts) or a tracking URI. Needs pip install "
+    "'icpi\\[mlflow]'.")]
 EpisodeModel = Annotated[str | None, Opt(help="Model of an LLM method (default: the run's first).")]
-FigureOut = Annotated[Path | None, Opt(help="PNG to write (default: "
+FigureOut = Annotated[Path | None, Opt(help="File to write, .png, .pdf or .svg (default: "
     "RUN/qualitative-TASK-METHOD-INSTANCE.png).")]
 FigureFrames = Annotated[int, Opt(help="Rendered key frames of the first and best rollouts (0: "
     "none).")]
@@ -160,8 +193,19 @@ ModelReplies = Annotated[str | None, Opt(help="Delete only this model's replies 
 # fmt: on
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"icpi {version('icpi')}")
+        raise typer.Exit()
+
+
 @app.callback()
-def main() -> None:
+def main(
+    version: Annotated[bool, Opt("--version", is_eager=True, callback=_print_version,
+                                 help="Print icpi's version and exit.")] = False,
+) -> None:  # fmt: skip
     """In-context policy improvement (CoRL 2025): tasks, benchmarks, reports, datasets."""
     warnings.showwarning = _show_warning
 
@@ -223,6 +267,18 @@ def reported_stops(notice: StopNotice, started: float | None = None) -> Iterator
         raise typer.Exit(stop.exit_code) from None
 
 
+def renamed(old: str, new: str, old_value: object, value: object) -> object:
+    """The value of option `new`, or of its first-release spelling `old` (with a note that
+    names the new one); both at once are refused."""
+    if old_value is None:
+        return value
+    if value not in (None, 0) and value != old_value:
+        raise fail(f"{old} is the old spelling of {new}: give only {new}", code=2)
+    say(f"{old} is now {new}; the old spelling goes in the next release", prefix="note: ",
+        err=True)  # fmt: skip
+    return old_value
+
+
 def unfinished_choice(reexecute: bool, skip: bool):  # noqa: ANN201 - an UnfinishedPolicy
     """What to do with a real system's unfinished calls: the flags, else ask on a terminal,
     else refuse (naming the flags)."""
@@ -240,7 +296,7 @@ def _ask_unfinished(question: str) -> str:
 
 
 def _split(values: list[str] | None) -> list[str] | None:
-    """`--methods a,b --methods c` -> [a, b, c] (also `--task`); None stays None."""
+    """`--method a,b --method c` -> [a, b, c] (also `--task`); None stays None."""
     if values is None:
         return None
     return [v.strip() for value in values for v in value.split(",") if v.strip()]
@@ -321,7 +377,7 @@ def benchmark_command(
     instances: Instances = None,
     first_instance: Annotated[int, Opt(help="Seed S of the first held-out instance.")] = 0,
     iterations: Iterations = None,
-    methods: Methods = None,
+    method: Methods = None,
     model: Models = None,
     option: MethodOptions = None,
     out: RunFolder = None,
@@ -343,6 +399,9 @@ def benchmark_command(
     query_latency: QueryLatency = None,
     executor_command: ExecutorCommand = None,
     executor_timeout: ExecutorTimeout = None,
+    html: Html = False,
+    mlflow: Mlflow = None,
+    old_methods: OldMethods = None,
     reexecute_unfinished: ReexecuteUnfinished = False,
     skip_unfinished: SkipUnfinished = False,
 ) -> None:
@@ -350,6 +409,7 @@ def benchmark_command(
     from icpi import experiments as ex
     from icpi.errors import InputError
 
+    methods = renamed("--methods", "--method", old_methods, method)
     with user_errors():
         settings = ex.resolve_benchmark(
             tasks=_split(task), methods=_split(methods), instances=instances,
@@ -380,12 +440,23 @@ def benchmark_command(
         again = ["--cache", str(cache)] if cache is not None else ["--no-cache"] if no_cache else []
         stops = ex.benchmark_stops(folder, again)
         unfinished = unfinished_choice(reexecute_unfinished, skip_unfinished)
+        recorded = ex.count_records(folder)
         with reported_stops(stops, started), ex.BenchmarkProgress(console) as progress:
             ex.run_benchmark(request, instances=settings.seeds, out=folder, pool=pool,
                              iterations=settings.iterations, progress=progress,
                              unfinished=unfinished, notify=say)  # fmt: skip
-        say(f"done in {time.perf_counter() - started:.0f} s")
+        say(f"done in {time.perf_counter() - started:.0f} s" + this_session(folder, recorded))
         print_results(folder, costs)
+        extras(folder, None, html=html, videos=False, mlflow=mlflow)
+
+
+def this_session(folder: Path, recorded: int) -> str:
+    """ "; LLM: ... (this session)" for the records a run wrote after the first `recorded`."""
+    from icpi.experiments import read_results
+    from icpi.report import llm_usage
+
+    usage = llm_usage(read_results(folder)[recorded:])
+    return f"; {usage.text()} (this session)" if usage.proposals else ""
 
 
 def print_estimate(
@@ -412,26 +483,65 @@ def print_estimate(
 
 @app.command("report")
 def report_command(
-    results: RunResults, out: ReportOut = None, price: Prices = None, prices: PricesFile = None
+    results: RunResults,
+    out: ReportOut = None,
+    price: Prices = None,
+    prices: PricesFile = None,
+    fmt: FigureFormat = "png",
+    html: Html = False,
+    videos: Videos = False,
+    mlflow: Mlflow = None,
 ) -> None:
     """Print Table 1 (final best cost, mean (std)), Table 2 when the run holds ICPI
     ablations, and the LLM queries, tokens and cost per method and model; save them
-    (markdown, CSV, LaTeX) with the convergence plots."""
+    (markdown, CSV, LaTeX) with the convergence plots; with --html a browsable report.html,
+    with --mlflow a tracked MLflow run."""
     from icpi.experiments import gather_prices
-    from icpi.report import write_report
+    from icpi.report import check_format, write_report
 
     with user_errors():
-        print_report(*write_report(results, out, gather_prices(price or (), prices)))
+        check_format(fmt)
+        if videos and not html:
+            raise fail("--videos renders the videos of report.html: give --html too")
+        costs = gather_prices(price or (), prices)
+        summary, files, notes = write_report(results, out, costs, fmt=fmt)
+        print_report(summary, files, notes)
+        extras(results, out, html=html, videos=videos, mlflow=mlflow)
+
+
+def extras(results: Path, out: Path | None, *, html: bool, videos: bool,
+           mlflow: str | None) -> None:  # fmt: skip
+    """report.html and the MLflow run of a report, when asked for."""
+    from icpi import report
+
+    if html:
+        with progress_status("writing report.html") as status:
+            page = report.write_html(results, out, videos=videos, progress=status)
+        say(f"report: {page}")
+    if mlflow is not None:
+        with console.status("logging to MLflow ..."):
+            logged = report.log_to_mlflow(results, mlflow, out=out)
+        say(logged.summary)
+
+
+@contextmanager
+def progress_status(label: str) -> Iterator[Callable[[str], None]]:
+    """A status line that `update(text)` rewrites (videos take a while)."""
+    with console.status(label + " ...") as status:
+        yield lambda text: status.update(f"{label}: {text}")
 
 
 def print_report(summary: Summary, files: ReportFiles, notes: list[str]) -> None:
-    """Print the tables of a written report, its notes and the files it saved."""
+    """Print the tables of a written report, its notes, how the LLM was answered and the
+    files it saved."""
     from icpi.report import rich_tables
 
     for table in rich_tables(summary):
         console.print(table)
     for note in notes:
         say(note, prefix="note: ", err=True)
+    if summary.llm.proposals:
+        say(summary.llm.text())
     say("saved: " + ", ".join(str(f) for f in files.all()))
 
 
@@ -462,6 +572,10 @@ def figure_qualitative_command(
     model: EpisodeModel = None,
     out: FigureOut = None,
     frames: FigureFrames = 4,
+    fmt: Annotated[
+        str | None,
+        Opt("--format", help="png | pdf | svg (default: the suffix of --out, else png)."),
+    ] = None,
 ) -> None:
     """Every iteration of one episode in one picture (state paths coloured by iteration, the
     goal, the best marked) beside rendered frames of its first and best rollouts."""
@@ -475,9 +589,50 @@ def figure_qualitative_command(
         with console.status(f"re-executing {method} on {task}, instance {instance} ..."):
             path = qualitative_figure(
                 results, task=task, instance=instance, method=method, model=model, out=out,
-                **kwargs,
+                fmt=fmt, **kwargs,
             )  # fmt: skip
     say(f"figure: {path}")
+
+
+@app.command("show")
+def show_command(
+    results: RunResults,
+    task: Annotated[
+        str | None, Opt("--task", "-t", help="Task of the episode (default: the run's only one).")
+    ] = None,
+    method: Annotated[
+        str | None,
+        Opt(
+            "--method",
+            "-m",
+            help="Method of the episode (default: the run's only one on the task).",
+        ),
+    ] = None,
+    instance: Annotated[
+        int | None, Opt(help="Instance (seed) of the episode (default: the only one).")
+    ] = None,
+    iteration: Annotated[
+        int | None,
+        Opt(
+            help="Show this proposal in full: prompt, every "
+            "reply, parse result, outcome (default: the episode's iteration table)."
+        ),
+    ] = None,
+    model: EpisodeModel = None,
+) -> None:
+    """What one episode did, as plain text: its iterations, or one proposal in full (the
+    exact prompt with ICPI's examples and their distances, every reply, the outcome)."""
+    from icpi.experiments import check_count
+    from icpi.report import show_text
+
+    with user_errors():
+        if instance is not None:
+            check_count("--instance", instance, 0)
+        if iteration is not None:
+            check_count("--iteration", iteration, 0)
+        text = show_text(results, task=task, method=method, instance=instance, model=model,
+                    iteration=iteration, emphasis=lambda s: typer.style(s, bold=True))  # fmt: skip
+    typer.echo(text, nl=False)  # plain text; styles only on a terminal (click strips them)
 
 
 @app.command("render")
@@ -485,31 +640,33 @@ def render_command(
     task: Annotated[str, Opt("--task", "-t", help="Task to render.")],
     theta: Annotated[str, Opt(help="The policy, comma-separated: V1,V2,V3.")],
     out: Annotated[Path, Opt(help="File to write: .mp4, .gif or .png (key frames).")],
-    seed: Annotated[int, Opt(help="Instance seed (the task's hidden parameters).")] = 0,
+    instance: Annotated[int, Opt(help="Instance (seed) whose hidden parameters to use.")] = 0,
     width: Annotated[int, Opt(help="Frame width, pixels.")] = 640,
     height: Annotated[int, Opt(help="Frame height, pixels.")] = 480,
     fps: Fps = 30.0,
     camera: Camera = None,
     frames: Annotated[int, Opt(help="Key frames of a .png strip.")] = 6,
+    old_seed: OldSeed = None,
 ) -> None:
     """Execute one policy on one instance and render it offscreen (MuJoCo's renderer; set
     MUJOCO_GL=egl or osmesa on a headless machine): a video, or a .png strip of key frames."""
     import icpi.tasks
     from icpi.experiments import check_count, parse_theta, progress_bar
 
+    seed = renamed("--seed", "--instance", old_seed, instance)
     with user_errors():
-        check_count("--seed", seed, 0)
+        check_count("--instance", seed, 0)
         check_count("--frames", frames, 1)
         icpi.tasks.output_format(out)
         values = parse_theta(theta)
         the_task = icpi.tasks.make(task)
-        instance = the_task.sample(seed)
+        sampled = the_task.sample(seed)
         with progress_bar(f"{task}: simulating", console, working=f"{task}: rendering") as report:
             rendered = icpi.tasks.render_rollout(
-                instance, values, out, width=width, height=height, fps=fps, camera=camera,
+                sampled, values, out, width=width, height=height, fps=fps, camera=camera,
                 key_frames=frames, progress=report,
             )  # fmt: skip
-    say(rendered.summary(the_task.cost_unit))
+    say(rendered.summary(the_task.cost_unit, the_task.space))
 
 
 @dataset_app.command("build")
@@ -518,14 +675,16 @@ def dataset_build_command(
     out: BuildOut = None,
     instances: TrainingInstances = None,
     samples_per_instance: SamplesPerInstance = None,
-    first_seed: Annotated[int | None, Opt(help="Seed of the first training instance.")] = None,
+    first_instance: Annotated[int | None, Opt(help="Seed of the first training instance.")] = None,
     builder: Builder = None,
     journal: BuildJournal = None,
     in_goal_region: InGoalRegion = None,
+    old_first_seed: OldFirstSeed = None,
 ) -> None:
     """Build and save a policy-improvement dataset (brute force, or hindsight relabelling)."""
     from icpi.experiments import build_task_dataset, progress_bar
 
+    first_seed = renamed("--first-seed", "--first-instance", old_first_seed, first_instance)
     with user_errors():
         built = build_task_dataset(
             task, progress=lambda label: progress_bar(label, console), builder=builder, out=out,
@@ -561,7 +720,8 @@ def improve_command(
     executor_timeout: ExecutorTimeout = None,
     model: Model = None,
     dataset: Dataset = None,
-    seed: Annotated[int, Opt(help="Instance seed (the goal's, if --goal is not given).")] = 0,
+    instance: Annotated[int, Opt(help="Instance (seed): the goal's, if --goal is not given.")] = 0,
+    old_seed: OldSeed = None,
     reexecute_unfinished: ReexecuteUnfinished = False,
     skip_unfinished: SkipUnfinished = False,
 ) -> None:
@@ -570,9 +730,10 @@ def improve_command(
 
     from icpi import experiments as ex
 
+    seed = renamed("--seed", "--instance", old_seed, instance)
     with user_errors():
         ex.check_count("--iterations", iterations, 1)
-        ex.check_count("--seed", seed, 0)
+        ex.check_count("--instance", seed, 0)
         plan = ex.improve_plan(task, method, goal=goal, model=model, dataset_file=dataset,
                                executor=executor, executor_timeout=executor_timeout)  # fmt: skip
         load_models([plan])
@@ -658,12 +819,13 @@ def cache_clear_command(cache: CacheDir = None, model: ModelReplies = None) -> N
 
 
 #: options whose value may be left out on the command line, and what they then mean
-OPTIONAL_VALUES = {"--ray": "local"}
+OPTIONAL_VALUES = {"--ray": "local", "--mlflow": "mlruns"}
 
 
 def with_optional_values(args: list[str]) -> list[str]:
     """`args` with the value of each option of `OPTIONAL_VALUES` that lacks one filled in
-    (``--ray`` alone, or followed by another option, is ``--ray local``)."""
+    (``--ray`` alone, or followed by another option, is ``--ray local``; ``--mlflow`` alone is
+    ``--mlflow mlruns``)."""
     filled: list[str] = []
     for i, arg in enumerate(args):
         filled.append(arg)

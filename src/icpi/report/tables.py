@@ -17,10 +17,10 @@ setting of Table 1 (``icpi`` on the run's first model), each block set off by a 
 
 Files written into the run folder (or ``--out``): ``table.md``, ``table.csv`` (every cell,
 full precision), ``table.tex``; with Table 2 also ``table2.md`` and ``table2.tex``; the
-convergence plots ``convergence.png`` and ``convergence_log.png``; with LLM methods the usage
-table ``usage.md`` and ``usage.csv`` (queries, cached replies, tokens and cost per method and
-model: :mod:`icpi.report.usage`). The LaTeX tables need ``\\usepackage{booktabs}``; counts
-are kept beside each row as LaTeX comments.
+convergence plots ``convergence.png`` and ``convergence_log.png`` (or ``.pdf`` / ``.svg``);
+with LLM methods the usage table ``usage.md`` and ``usage.csv`` (queries, cached replies,
+tokens and cost per method and model: :mod:`icpi.report.usage`). The LaTeX tables need
+``\\usepackage{booktabs}``; counts are kept beside each row as LaTeX comments.
 """
 
 from __future__ import annotations
@@ -473,14 +473,20 @@ def write_report(
     results: str | Path,
     out: str | Path | None = None,
     prices: Mapping[str, Price] | None = None,
+    *,
+    fmt: str = "png",
 ) -> tuple[Summary, ReportFiles, list[str]]:
     """Summarise a run and save its tables and convergence plots into its folder (or `out`);
-    with LLM methods also the usage table (`icpi.report.usage`: queries, tokens and the cost
-    at `prices`, dollars per million tokens by model).
+    `fmt` is the plots' format ("png", "pdf" or "svg"); with LLM methods also the usage table
+    (`icpi.report.usage`: queries, tokens and the cost at `prices`, dollars per million tokens
+    by model).
 
     Returns the summary, the file paths and notes (warnings) for the user.
     """
     from icpi.report.plot import convergence_plot
+    from icpi.report.style import check_format
+
+    fmt = check_format(fmt)
     from icpi.report.usage import usage_csv, usage_markdown, usage_notes, usage_rows
 
     run = load_run(results)
@@ -497,8 +503,8 @@ def write_report(
         markdown=target / TABLE_MD,
         csv=target / TABLE_CSV,
         latex=target / TABLE_TEX,
-        plot=target / PLOT_PNG,
-        plot_log=target / PLOT_LOG_PNG,
+        plot=(target / PLOT_PNG).with_suffix("." + fmt),
+        plot_log=(target / PLOT_LOG_PNG).with_suffix("." + fmt),
     )
     write_atomically(files.markdown, markdown_table(summary), kept=kept)
     write_atomically(files.csv, csv_table(summary), kept=kept)

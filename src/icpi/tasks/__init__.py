@@ -23,6 +23,7 @@ from icpi.tasks import render as _render
 _render.configure_gl()
 
 from icpi.tasks.base import (  # noqa: E402
+    GoalMarker,
     PolicySpace,
     Recording,
     Rollout,
@@ -40,6 +41,7 @@ from icpi.tasks.registry import TaskSpec, env_id, make, names, register, spec  #
 from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
+    "GoalMarker",
     "Interrupted",
     "PolicySpace",
     "Recording",
