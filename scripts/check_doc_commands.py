@@ -162,6 +162,12 @@ RULES: tuple[Rule, ...] = (
         timeout=300,
     ),
     Rule(
+        r"^icpi show .*--(instance|iteration) \d+",
+        "the run it shows is one of the page's tiny runs (instances from 0, one iteration): "
+        "instance 0, iteration 1",
+        replace=((r"--instance \d+", "--instance 0"), (r"--iteration \d+", "--iteration 1")),
+    ),
+    Rule(
         r"benchmarks/policy_box\.py --samples \d+",
         "200 draws per task (minutes): 2",
         replace=((r"--samples \d+", "--samples 2"),),
