@@ -96,10 +96,10 @@ CONSTRAINED_QUERIES_PER_PROPOSAL = 1.3
 #: queries per proposal of an LLM method that does not resample repeats
 #: (``resample_repeats=false``, the paper presets: the paper's loop): a reply that parses is
 #: used even when it repeats an executed policy, so a proposal asks once; only an unusable
-#: reply is asked again. Exact with grammar-constrained replies (every reply parses: 1.00 over
-#: 600 proposals of ICPI, ICSI and In-Weights on slide and rope-swing, docs/methods.md); for
-#: free text it assumes a model that writes the requested line (as the paper's gpt-4o did),
-#: and `Line.queries_high` bounds the rest
+#: reply is asked again. Exact with grammar-constrained replies (every reply parses: 1.00 query
+#: per proposal for ICPI, ICSI and In-Weights on slide and rope-swing, docs/methods.md,
+#: "Repeated replies"); for free text it assumes a model that writes the requested line (the
+#: replies of the paper's appendix are such lines), and `Line.queries_high` bounds the rest
 QUERIES_NO_RESAMPLE = 1.0
 
 #: seconds per query assumed for an endpoint model (a guess, see above)
