@@ -5,12 +5,14 @@
     .venv/bin/python scripts/check_doc_commands.py --only docs/real-systems.md
 
 What is run. Every fenced code block marked ``bash``, ``sh``, ``shell`` or ``python`` in
-`DOCS`. A shell block is split into commands: one per line, a line ending in ``\\`` continued
-on the next, a ``for``/``while``/``until``/``if``/``case`` line continued through its
+`DOCS`; a ``toml`` (``yaml``, ``ini``) block whose first line names a file (``# prices.toml:
+...``) is written to that file, in page order, as a reader would save it. A shell block is
+split into commands: one per line, a line ending in ``\\`` continued on the next, a
+``for``/``while``/``until``/``if``/``case`` line continued through its
 ``done``/``fi``/``esac``; ``# comments`` and blank lines are dropped. A python block is one
-program. The commands of one file run in order in one temporary folder (a later command may
-use what an earlier one wrote, as a reader following the page would), each in a fresh
-``bash`` with the checkout's ``.venv/bin`` first on the PATH.
+program. The commands of one file run in order in one temporary folder (a later command may use
+what an earlier one wrote, as a reader following the page would), each in a fresh ``bash`` with
+the checkout's ``.venv/bin`` first on the PATH.
 
 The environment is a headless machine's, as CI's: ``MUJOCO_GL`` and ``DISPLAY`` are unset (a
 command that needs a display fails here as it would there); ``ICPI_CACHE_DIR`` is a folder of
@@ -60,6 +62,9 @@ REPO = Path(__file__).resolve().parent.parent
 DOCS = ("README.md", "docs/*.md")
 SHELL_LANGUAGES = ("bash", "sh", "shell")
 PYTHON_LANGUAGES = ("python",)
+#: blocks of these languages whose first line is a comment naming a file (``# prices.toml: ...``)
+#: are that file: it is written into the page's folder, where the page's commands read it
+FILE_LANGUAGES = ("toml", "yaml", "ini")
 #: seconds a command may take unless its rule says otherwise
 TIMEOUT_S = 180.0
 #: lines of a failed command's output that are printed
@@ -85,6 +90,7 @@ class Rule:
 EVERYWHERE: tuple[tuple[str, str], ...] = (
     (r"(^|[\s;])(benchmarks|scripts)/", r"\1{repo}/\2/"),
     (r"(^|\s)source \.venv/", r"\1source {repo}/.venv/"),
+    (r"(^|[\s;=])\.venv/bin/", r"\1{repo}/.venv/bin/"),
     # the reader's robot (docs/real-systems.md): the simulated executor stands in for it
     (r'"python my_robot\.py"', '"python -m icpi.tasks.real.executor_sim"'),
 )
@@ -99,7 +105,23 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(r"--ray (auto|ray://)", "needs a running Ray cluster at that address", skip=True),
     Rule(r"--executor manual", "interactive: a person types each outcome", skip=True),
-    Rule(r"\s\.\.\.(\s|$)", "options elided on the page (`...`)", skip=True),
+    Rule(r"(^|\s)\.\.\.(\s|$)", "options elided on the page (`...`)", skip=True),
+    Rule(
+        r"^(vllm|ollama|llama-server) ",
+        "a model server this machine has not (nor the model it would download)",
+        skip=True,
+    ),
+    Rule(
+        r"^python -m icpi\.llm\.local_server",
+        "a server that runs until it is stopped; tests/experiments/test_chat_local_server.py "
+        "starts it and asks it through both APIs",
+        skip=True,
+    ),
+    Rule(
+        r"@http://127\.0\.0\.1:(8000|8080|11434)/",
+        "asks the local server the page starts just before, which is not run here",
+        skip=True,
+    ),
     Rule(
         r"^icpi\.methods\.register\(",
         "a fragment: `build` is the reader's own factory",
@@ -168,6 +190,11 @@ RULES: tuple[Rule, ...] = (
         replace=((r"--instance \d+", "--instance 0"), (r"--iteration \d+", "--iteration 1")),
     ),
     Rule(
+        r"benchmarks/numerics_spread\.py record .*--stride \d+",
+        "every 5th example of every shipped dataset, 78 rollouts per task (minutes): every 60th",
+        replace=((r"--stride \d+", "--stride 60"),),
+    ),
+    Rule(
         r"benchmarks/policy_box\.py --samples \d+",
         "200 draws per task (minutes): 2",
         replace=((r"--samples \d+", "--samples 2"),),
@@ -220,10 +247,19 @@ def extract(path: Path, name: str | None = None) -> list[Command]:
             elif language in PYTHON_LANGUAGES and block:
                 text = "\n".join(text for _, text in block).strip("\n")
                 commands.append(Command(name, block[0][0], language, text))
+            elif language in FILE_LANGUAGES and block and file_name(block[0][1]):
+                text = "\n".join(text for _, text in block).strip("\n") + "\n"
+                commands.append(Command(name, block[0][0], "file", text))
             language = None
         elif language is not None:
             block.append((number, line))
     return commands
+
+
+def file_name(first_line: str) -> str | None:
+    """The file a data block is, from its first line ``# NAME.EXT: ...`` (None: not a file)."""
+    found = re.match(r"^\s*#\s*([\w.-]+\.\w+)\s*:", first_line)
+    return found.group(1) if found else None
 
 
 _OPENERS = re.compile(r"^(for|while|until|if|case)\b")
@@ -313,6 +349,8 @@ def rule_for(text: str, rules: tuple[Rule, ...] = RULES) -> Rule | None:
 
 def plan(command: Command, repo: Path = REPO, rules: tuple[Rule, ...] = RULES) -> Plan:
     """What running `command` means (module docstring)."""
+    if command.language == "file":  # a file the page shows: written as it is
+        return Plan(command, command.text, None, 0.0)
     rule = rule_for(command.text, rules)
     if rule is not None and rule.skip:
         return Plan(command, None, rule, 0.0)
@@ -415,6 +453,10 @@ def run(plan_: Plan, cwd: Path, env: dict[str, str], timeout_scale: float = 1.0)
     with everything it started."""
     if plan_.run is None:
         return Outcome(plan_, True, 0.0)
+    if plan_.command.language == "file":
+        target = cwd / str(file_name(plan_.run.splitlines()[0]))
+        target.write_text(plan_.run)
+        return Outcome(plan_, True, 0.0, f"wrote {target.name}")
     text = plan_.run.replace("{here}", str(cwd))
     if plan_.command.language in PYTHON_LANGUAGES:
         script = cwd / f"block_{plan_.command.line}.py"
@@ -476,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
                 cwd.mkdir()
                 for p in (p for p in plans if p.command.file == file):
                     key = (p.command.language, p.run)
-                    if p.run is not None and key in seen:
+                    if p.run is not None and key in seen and p.command.language != "file":
                         p = Plan(
                             p.command, None, Rule("", f"the same command ran at {seen[key]}"), 0
                         )

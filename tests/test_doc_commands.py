@@ -79,6 +79,22 @@ def test_every_documented_command_has_a_plan_and_every_rule_is_used():
     assert not stale, f"rules that match no documented command (remove them): {stale}"
 
 
+def test_a_data_block_that_names_its_file_is_written_where_the_pages_commands_run(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text(
+        "```toml\n# prices.toml: per million tokens\n[m]\ninput = 1.0\n```\n\n"
+        "```toml\n[no] # a block that names no file is not a file\n```\n\n"
+        "```bash\ncat prices.toml\n```\n"
+    )
+    found = checker.extract(page, "page.md")
+    assert [c.language for c in found] == ["file", "bash"]
+    env = checker.environment(tmp_path, "x")
+    for command in found:
+        assert checker.run(checker.plan(command), tmp_path, env).ok
+    written = (tmp_path / "prices.toml").read_text()
+    assert written == "# prices.toml: per million tokens\n[m]\ninput = 1.0\n"
+
+
 def test_the_first_matching_rule_wins_and_a_skip_says_why():
     text = "icpi benchmark --preset paper --ray auto"
     rule = checker.rule_for(text)
