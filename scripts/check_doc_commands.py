@@ -127,6 +127,12 @@ RULES: tuple[Rule, ...] = (
         "a fragment: `build` is the reader's own factory",
         skip=True,
     ),
+    Rule(
+        r"^icpi report runs/table1 --html --videos",
+        "a video of every episode of the page's Table 1 run, 56 of them (minutes); README.md's "
+        "`icpi report runs/mine --html --videos` runs the same on a run of 4 episodes",
+        skip=True,
+    ),
     # -- long: run with tiny arguments
     Rule(
         r"scripts/quickstart\.sh",
