@@ -39,7 +39,7 @@ def one_error_line(result) -> str:
 
 
 def benchmark(out: Path):
-    return invoke("benchmark", "--task", "slide", "--methods", "random-shooting,knn-5",
+    return invoke("benchmark", "--task", "slide", "--method", "random-shooting,knn-5",
                   "--instances", "3", "--iterations", "6", "--out", out)  # fmt: skip
 
 

@@ -32,7 +32,7 @@ def text(result) -> str:
 
 
 def benchmark(out: Path, *extra: str):
-    return invoke("benchmark", "--task", "slide", "--methods", "random-shooting,knn-5",
+    return invoke("benchmark", "--task", "slide", "--method", "random-shooting,knn-5",
                   "--instances", "2", "--iterations", "3", "--out", out, *extra)  # fmt: skip
 
 
@@ -66,7 +66,7 @@ def test_two_benchmarks_at_once_leave_each_record_once(tmp_path):
         "benchmark",
         "--task",
         "slide",
-        "--methods",
+        "--method",
         "random-shooting",
         "--instances",
         "6",
