@@ -191,3 +191,18 @@ def test_rows_whose_labels_clash_are_told_apart_by_their_inputs(monkeypatch):
     ]
     alone = summarise(run_records({("icpi", "gpt-4o", "slide"): [0.1]}), iterations=2)
     assert alone.name(alone.rows[0]) == "ICPI (gpt-4o)"
+
+
+def test_a_run_of_mixed_numerics_says_so_and_one_of_one_numerics_does_not(tmp_path):
+    run(tmp_path, {"halfway": HalfwayMethod()}, instances=(0, 1), iterations=2)
+    assert not [n for n in load_run(tmp_path).notes if "numerics" in n]
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines]
+    assert records[0]["numerics"]["id"]  # the runner names the numerics of every record
+    for record in records[3:]:  # as if resumed on another CPU after the third record
+        record["numerics"] = dict(record["numerics"], id="0123456789ab", simd="X86_V2")
+    records[-1]["numerics"] = None  # and one upgraded from an older icpi
+    (tmp_path / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    (note,) = [n for n in load_run(tmp_path).notes if "numerics" in n]
+    assert "3 sets of numerics" in note and "0123456789ab: 2 records" in note
+    assert f"{records[0]['numerics']['id']}: 3 records" in note and "not bit for bit" in note

@@ -28,6 +28,7 @@ task registry (``Task.cost_unit``), else they are unknown ("?", and the report s
 from __future__ import annotations
 
 import warnings
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,7 @@ from icpi.experiments.store import (
     read_results,
     results_path,
 )
+from icpi.tasks import numerics
 
 #: the paper's column order; other tasks follow in the order first seen
 TASK_ORDER = ("slide", "slide-gc", "rope-swing", "rope-swing-gc", "roll-gc", "roll-gc-real")
@@ -476,6 +478,7 @@ def load_run(results: str | Path) -> Run:
     notes += [str(w.message) for w in caught]
     if not records:
         raise StoreError(f"{path} holds no records yet")
+    notes += numerics_notes(records)
     folder = path.parent
     config = read_config(folder)
     if config is not None and isinstance(config.get("iterations"), int):
@@ -487,6 +490,25 @@ def load_run(results: str | Path) -> Run:
             "iteration recorded)"
         )
     return Run(folder=folder, records=records, iterations=iterations, config=config, notes=notes)
+
+
+def numerics_notes(records: Sequence[Mapping[str, Any]]) -> list[str]:
+    """A note when the records come from more than one set of numerics (a run resumed on
+    another CPU or other library versions): such a run agrees within each task's tolerance,
+    not bit for bit, and a report must not pass it off as one exact run."""
+    older = "unknown (an older icpi)"
+    counts = Counter(
+        r["numerics"]["id"] if numerics.is_fingerprint(r.get("numerics")) else older
+        for r in records
+    )
+    if len(counts) < 2:
+        return []
+    sets = ", ".join(f"{key}: {n} records" for key, n in counts.most_common())
+    return [
+        f"the records come from {len(counts)} sets of numerics ({sets}): they agree within "
+        "each task's tolerance, not bit for bit (docs/reproducibility.md); each record's "
+        "'numerics' names its set"
+    ]
 
 
 def summarise_run(run: Run) -> Summary:
