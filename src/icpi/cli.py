@@ -96,6 +96,10 @@ MethodOptions = Annotated[list[str] | None, Opt(help="Method option NAME=VALUE (
     "(repeatable).")]
 Preset = Annotated[str | None, Opt(help="quickstart | paper | ablations; other options override "
     "it.")]
+StartPolicies = Annotated[list[str] | None, Opt("--theta0", metavar="[TASK=]V1,V2,V3", help="The "
+    "start policy of every episode (iteration 0), for every task of the run or for TASK "
+    "(repeatable; default: each task's theta_0, the centre of its bounds; `icpi tasks`). "
+    "Recorded in config.json.")]
 Datasets = Annotated[list[Path] | None, Opt(help="Dataset file to use for the task it was built "
     "for (repeatable).")]
 DryRun = Annotated[bool, Opt("--dry-run", help="Print the rollouts, LLM queries, tokens, cost "
@@ -383,6 +387,7 @@ def benchmark_command(
     out: RunFolder = None,
     preset: Preset = None,
     dataset: Datasets = None,
+    theta0: StartPolicies = None,
     dry_run: DryRun = False,
     workers: Workers = 1,
     ray: Ray = None,
@@ -417,7 +422,7 @@ def benchmark_command(
             options=option or (), out=out, preset=preset, datasets=dataset or (),
             constrain=constrain, cache=cache, no_cache=no_cache, request_timeout=request_timeout,
             request_retries=request_retries, system=system, omit_params=omit_param or (),
-            notify=say,
+            theta_0=theta0 or (), notify=say,
         )  # fmt: skip
         costs = ex.gather_prices(price or (), prices)
         if query_latency is not None and not query_latency > 0:

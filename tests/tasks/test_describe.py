@@ -18,7 +18,7 @@ from icpi.tasks import TaskError, rope_swing, slide
 from icpi.tasks.arms import ur5e
 
 #: the appendix's slide task text, from "A robot is positioned" through "list of values."
-APPENDIX_SLIDE = "\n\n".join(
+APPENDIX_SLIDE = "\n".join(
     [
         "A robot is positioned in front of a table. The robot has an arm which is extended over "
         "the table. The tool connected to the robot is a cylinder, starting perpendicular to the "
@@ -124,9 +124,9 @@ def test_description_shape_and_goal(name: str) -> None:
     goals = {tuple(task.sample(seed).goal) for seed in range(3)}
     for goal in goals:
         text = task.describe(np.array(goal))
-        paragraphs = text.split("\n\n")
+        # paragraphs end at one line break, as the appendix's blank LaTeX lines read
+        paragraphs = text.split("\n")
         assert len(paragraphs) == 6 and all(p and p == p.strip() for p in paragraphs)
-        assert "\n" not in "".join(paragraphs)
         assert paragraphs[-1].startswith("The previous interactions will be provided")
         assert paragraphs[-1].endswith("Each item is provided as a space-separated list of values.")
         assert f"({goal[0]:.3f}, {goal[1]:.3f})" in text
@@ -163,3 +163,16 @@ def test_slide_errors_stay_inside_the_error_bound(name: str) -> None:
         instance = task.instance(slide.GC_GOAL_LOW)
     fastest = [0.0, task.theta_max[1], task.theta_min[2]]
     assert np.max(np.abs(instance.rollout(fastest).error)) < task.error_bound
+
+
+def test_the_error_bound_a_task_docstring_states_is_the_one_it_declares() -> None:
+    stated = {}
+    for name in icpi.tasks.names():
+        task = icpi.tasks.make(name)
+        for cls in type(task).__mro__:
+            found = re.search(r"`error_bound` = ([0-9.]+)", cls.__doc__ or "")
+            if found:
+                stated[name] = float(found.group(1))
+                assert stated[name] == task.error_bound, (name, stated[name], task.error_bound)
+                break
+    assert {"slide", "rope-swing", "roll-gc"} <= set(stated)

@@ -3,9 +3,15 @@
 ``icpi benchmark ... --dry-run`` prints this instead of running. The count is exact: every
 (task, method, model, instance) episode executes theta_0 and K proposals (a failed rollout
 ends an episode early, so the count is an upper bound); an LLM method makes one query per
-proposal, plus one per retry after an unusable reply. Resuming into a folder that already
-holds records counts only what is left, plus the re-execution of the recorded rollouts of
-each unfinished episode (resume replays them to check them).
+proposal, plus one per retry after an unusable reply and, when it resamples repeats
+(``resample_repeats``, the default outside the paper presets), one per reply whose policy was
+already executed. One rule gives the queries per proposal of a line: the run folder's own
+rate when resuming; else 1 for a method that does not resample repeats (the paper presets:
+the paper's loop, a repeat is executed again); else the measured rate of a resampling method
+(1.3 with grammar-constrained replies, 2 with free text; :func:`assumed_queries`).
+Resuming into a folder that already holds records counts only what is left, plus the
+re-execution of the recorded rollouts of each unfinished episode (resume replays them to
+check them).
 
 The wall time is the sum over episodes of rollouts x seconds per rollout of the task plus
 proposals x seconds per proposal of the method, one episode after another (the serial
@@ -21,10 +27,8 @@ hand, named in the printout:
   proposal measured on this project's 2-core development machine by
   ``benchmarks/proposal_times.py`` (`MEASURED_PROPOSE_S`);
 * ``embedded model`` -- LLM proposals on the embedded model: queries per proposal (1 + the
-  retries after unusable replies, measured from the records of runs' ``proposal.attempts``:
-  about 1.3 with grammar-constrained replies, the default, 2 with ``--constrain off``)
-  x `EMBEDDED_QUERY_S`, the measured seconds of one embedded-model answer to a ~1,080-token
-  prompt on 2 idle cores (docs/language-models.md);
+  retries, by the rule above) x `EMBEDDED_QUERY_S`, the measured seconds of one
+  embedded-model answer to a ~1,080-token prompt on 2 idle cores (docs/language-models.md);
 * ``guess`` -- an LLM method on an endpoint model (``openai:...``): `ENDPOINT_QUERY_S` seconds
   per query, a guess of a hosted model's latency for a ~1,000-token prompt and a one-line
   reply; network and queueing time is not measured;
@@ -89,9 +93,27 @@ DEFAULT_QUERIES_PER_PROPOSAL = 2.0
 #: auto``): every reply parses; ICPI made 13 queries for 10 proposals on slide (K=10), the
 #: retries all resampling replies that repeated an executed policy
 CONSTRAINED_QUERIES_PER_PROPOSAL = 1.3
+#: queries per proposal of an LLM method that does not resample repeats
+#: (``resample_repeats=false``, the paper presets: the paper's loop): a reply that parses is
+#: used even when it repeats an executed policy, so a proposal asks once; only an unusable
+#: reply is asked again. Exact with grammar-constrained replies (every reply parses: 1.00 query
+#: per proposal for ICPI, ICSI and In-Weights on slide and rope-swing, docs/methods.md,
+#: "Repeated replies"); for free text it assumes a model that writes the requested line (the
+#: replies of the paper's appendix are such lines), and `Line.queries_high` bounds the rest
+QUERIES_NO_RESAMPLE = 1.0
 
 #: seconds per query assumed for an endpoint model (a guess, see above)
 ENDPOINT_QUERY_S = 1.5
+
+
+def assumed_queries(plan: Any, method: str, constrained: bool) -> float:
+    """Queries per proposal of an LLM `method` of `plan` that no record has measured: one when
+    it does not resample repeats (`QUERIES_NO_RESAMPLE`), else the measured rate of its kind
+    of reply (`CONSTRAINED_QUERIES_PER_PROPOSAL` / `DEFAULT_QUERIES_PER_PROPOSAL`)."""
+    options = getattr(plan, "options", {}).get(method, {})
+    if not options.get("resample_repeats", True):
+        return QUERIES_NO_RESAMPLE
+    return CONSTRAINED_QUERIES_PER_PROPOSAL if constrained else DEFAULT_QUERIES_PER_PROPOSAL
 
 
 @dataclass
@@ -344,13 +366,7 @@ def estimate(
             if llm:
                 constrained = model == "embedded" and constrain != "off"
                 per_query = recorded_queries.get(
-                    name,
-                    QUERIES_PER_PROPOSAL.get(
-                        name,
-                        CONSTRAINED_QUERIES_PER_PROPOSAL
-                        if constrained
-                        else DEFAULT_QUERIES_PER_PROPOSAL,
-                    ),
+                    name, QUERIES_PER_PROPOSAL.get(name, assumed_queries(plan, name, constrained))
                 )
             endpoint = llm and model != "embedded"
             if key in recorded_propose:

@@ -4,8 +4,10 @@ A :class:`TaskPlan` is one task with its dataset (if any) and its methods, each 
 (method name, model spec): a method that queries a language model appears once per model
 (paper Sec. 5.2 compares models), any other method once with model None. A benchmark is a
 list of plans. :func:`build_plans` builds that list from registry names (refusing unknown or
-repeated names by name) and :func:`check_request` refuses a bad N, K or evaluation seeds
-that a dataset was built from.
+repeated names by name) and :func:`check_request` refuses a bad N, K, evaluation seeds that a
+dataset was built from, and evaluation instances that pose the same task as a training
+instance of the dataset (:func:`held_out_conflicts`: the same hidden parameters and goal,
+``TaskInstance.task_parameters``, under other seeds).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 from icpi.data.dataset import ImprovementDataset
 from icpi.errors import InputError
 from icpi.methods.base import Method
-from icpi.tasks.base import Task
+from icpi.tasks.base import SAME_TASK_TOLERANCE, Task, TaskError, same_task
 
 #: (method registry name, model spec or None): one method of a plan
 MethodKey = tuple[str, "str | None"]
@@ -55,8 +57,15 @@ class TaskPlan:
     language_models: dict[str, Any] = field(default_factory=dict)
     #: keyword options of ``icpi.llm.make_model`` every model was built with (constrain, ...)
     model_options: dict[str, Any] = field(default_factory=dict)
+    #: the start policy of every episode when the run gives one (``--theta0``; None: the task's
+    #: own ``theta_0``, the centre of its bounds for the shipped tasks). The plan's task then
+    #: starts from it (its ``theta_0`` is set), and config.json records it
+    theta_0: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.theta_0 is not None:
+            self.theta_0 = check_start(self.task, self.theta_0)
+            self.task.theta_0 = self.theta_0
         models = list(dict.fromkeys(self.models))
         normalised: dict[MethodKey, Method] = {}
         for key, method in self.methods.items():
@@ -86,9 +95,32 @@ class TaskPlan:
         return list(dict.fromkeys(name for name, _ in self.methods))
 
 
+def check_start(task: Task, theta: object) -> np.ndarray:
+    """A start policy for `task`: its number of finite values, inside the bounds (a start is
+    executed as given, so one outside the bounds is refused, not clipped)."""
+    space = task.space
+    try:
+        values = np.asarray(theta, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        values = np.array([np.nan])
+    if values.size != space.dim or not np.all(np.isfinite(values)):
+        raise RunnerError(
+            f"the start policy of task {task.name!r} must be {space.dim} finite numbers "
+            f"{space.names}, got {theta!r}"
+        )
+    if np.any(values < space.low) or np.any(values > space.high):
+        raise RunnerError(
+            f"the start policy {values.tolist()} of task {task.name!r} lies outside its bounds "
+            f"({space.describe()}); give one inside them"
+        )
+    return values
+
+
 def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iterations: int) -> None:
-    """Refuse bad N, K and evaluation seeds that the dataset was built from (`instances` may
-    be a range: nothing is listed, ``--dry-run`` and a run check alike)."""
+    """Refuse bad N, K, evaluation seeds that the dataset was built from, and evaluation
+    instances that are the same task as a training instance of the dataset under another
+    seed (`held_out_conflicts`). `instances` may be a range: nothing is listed, ``--dry-run``
+    and a run check alike."""
     if not plans:
         raise RunnerError("no task to run; give at least one task")
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)):
@@ -129,6 +161,74 @@ def check_request(plans: Sequence[TaskPlan], instances: Sequence[int], iteration
                 f"held-out instances must not be in the dataset: choose other seeds, e.g. "
                 f"starting at {free}"
             )
+        conflicts = held_out_conflicts(plan.task, plan.dataset, instances)
+        if conflicts:
+            held, trained = conflicts[0]
+            instance = plan.task.sample(held)
+            shown = ", ".join(f"{k}={v:g}" for k, v in instance.tau.items()) or (
+                f"goal {instance.goal.tolist()}"
+            )
+            more = f" (and {len(conflicts) - 1} more)" if len(conflicts) > 1 else ""
+            source = f" ({plan.dataset_file})" if plan.dataset_file else ""
+            raise RunnerError(
+                f"held-out instance {held} of task {plan.task.name!r} is the same task as "
+                f"training instance {trained} of its dataset{source}: {shown}{more}; a "
+                "held-out instance must be a task the dataset was not built from: choose other "
+                "seeds or another dataset"
+            )
+
+
+def training_tasks(task: Task, dataset: ImprovementDataset) -> list[tuple[int, dict[str, float]]]:
+    """(seed, task parameters) of every training instance `dataset` was built from.
+
+    A training instance is ``task.sample(seed)``; where the dataset records another goal for
+    the seed (a hindsight dataset takes a guide's outcome as its goal), it is the instance with
+    that goal, ``task.instance(goal, seed=seed)``.
+    """
+    found: list[tuple[int, dict[str, float]]] = []
+    seeds = dataset.instance_seed
+    for seed in sorted(dataset.training_seeds):
+        instance = task.sample(seed)
+        for goal in np.unique(dataset.goal[seeds == seed], axis=0):
+            if instance.goal is not None and _close(instance.goal, goal):
+                found.append((seed, instance.task_parameters()))
+                continue
+            try:
+                relabelled = task.instance(goal, seed=seed)
+            except TaskError as error:
+                raise RunnerError(
+                    f"the dataset of task {task.name!r} records goal {goal.tolist()} for training "
+                    f"seed {seed}, but task.sample({seed}) has goal {instance.goal} and the task "
+                    f"cannot build an instance with a given goal (task.instance(goal, seed=...)): "
+                    f"{error}"
+                ) from error
+            found.append((seed, relabelled.task_parameters()))
+    return found
+
+
+def held_out_conflicts(
+    task: Task, dataset: ImprovementDataset, instances: Iterable[int]
+) -> list[tuple[int, int]]:
+    """(held-out seed, training seed) for every held-out instance among `instances` that is
+    the same task (``same_task`` of their ``task_parameters``) as a training instance of
+    `dataset`, in the order of `instances`."""
+    trained = training_tasks(task, dataset)
+    conflicts = []
+    for seed in instances:
+        params = task.sample(int(seed)).task_parameters()
+        for training_seed, training in trained:
+            if same_task(params, training):
+                conflicts.append((int(seed), training_seed))
+                break
+    return conflicts
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.asarray(a, dtype=float).reshape(-1), np.asarray(b, dtype=float).reshape(-1)
+    if a.shape != b.shape:
+        return False
+    scale = np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))
+    return bool(np.all(np.abs(a - b) <= SAME_TASK_TOLERANCE * scale))
 
 
 @dataclass(frozen=True)
@@ -146,6 +246,8 @@ class PlanRequest:
     dataset_files: tuple[str, ...] = ()
     options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     model_options: Mapping[str, Any] = field(default_factory=dict)
+    #: task -> start policy (`build_plans`' `theta_0`)
+    theta_0: Mapping[str, Sequence[float]] = field(default_factory=dict)
     _built: list[TaskPlan] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __call__(self) -> list[TaskPlan]:
@@ -157,6 +259,7 @@ class PlanRequest:
                 dataset_files=self.dataset_files,
                 options=self.options,
                 model_options=self.model_options,
+                theta_0=self.theta_0,
             )
             object.__setattr__(self, "_built", built)
         return list(self._built)
@@ -173,6 +276,7 @@ def build_plans(
     dataset_files: Iterable[str | Path] = (),
     options: Mapping[str, Mapping[str, Any]] | None = None,
     model_options: Mapping[str, Any] | None = None,
+    theta_0: Mapping[str, Sequence[float]] | None = None,
 ) -> list[TaskPlan]:
     """Build tasks, datasets and methods through the registries.
 
@@ -184,7 +288,8 @@ def build_plans(
     (method name -> {option: value}, e.g. from ``icpi.methods.parse_options``) go to the
     registry's ``make``; the plans record every option of each method, defaults included.
     `model_options` are ``icpi.llm.make_model``'s keywords for every model (``constrain``,
-    ``cache``, ``timeout``, ``retries``).
+    ``cache``, ``timeout``, ``retries``). `theta_0` (task -> start policy) replaces the start
+    of the tasks it names (`TaskPlan.theta_0`; a start equal to the task's own is no change).
     """
     import icpi.methods as method_registry
     import icpi.tasks as task_registry
@@ -237,6 +342,14 @@ def build_plans(
             raise RunnerError(f"two datasets given for task {found.task!r}")
         explicit[found.task] = path
 
+    starts = dict(theta_0 or {})
+    for name in starts:
+        if name not in task_names:
+            raise RunnerError(
+                f"a start policy is given for task {name!r}, which is not run "
+                f"({', '.join(task_names)})"
+            )
+
     model_options = dict(model_options or {})
     lazy = {spec: LazyModel(spec, options=model_options) for spec in specs}
     plans = []
@@ -246,6 +359,11 @@ def build_plans(
         if path is None and data.shipped_path(name).is_file():
             path = data.shipped_path(name)
         dataset = data.load_for(name, str(task.version), path) if path is not None else None
+        start = None
+        if name in starts:
+            start = check_start(task, starts[name])
+            if np.array_equal(start, np.asarray(task.theta_0, dtype=float)):
+                start = None  # the task's own start: nothing to record
         built = _build_methods(method_registry, task, dataset, method_names, lazy, options)
         plans.append(
             TaskPlan(
@@ -257,6 +375,7 @@ def build_plans(
                 options={m: dict(v) for m, v in options.items() if v},
                 language_models={spec: lazy[spec] for spec in specs},
                 model_options=model_options,
+                theta_0=start,
             )
         )
     return plans

@@ -23,14 +23,16 @@ schema does not know are kept as they are.
 Formats. Format 3 (this version) came with chat models and numerics fingerprints. The spec
 ``openai:MODEL`` now selects the chat API and ``openai-text:MODEL`` raw completion, each record
 says which API its model was asked through (``api``) and its own format (``format``), and the
-config records the chat system message (``system``) and the request parameters never sent
-(``omit_params``). Each record also gives the numerics fingerprint of the process that executed
+config records the chat system message (``system``), the request parameters never sent
+(``omit_params``) and the start policies the run was given (``theta_0``, ``--theta0``). Each
+record also gives the numerics fingerprint of the process that executed
 its rollout (``numerics``, :func:`icpi.tasks.numerics.fingerprint`) and, on the first record an
 episode writes after it was replayed on other numerics, what the replay found (``replay``;
 docs/reproducibility.md). In formats 1 and 2 ``openai:MODEL`` was raw completion: their configs
 and records read it as ``openai-text:MODEL`` (and ``api`` as that spec selects), so an old
 folder resumes with the API it used and its report names it; they had no system message
-and omitted nothing; their records read with ``numerics`` and ``replay`` null: numerics
+and omitted nothing, and started every task from its own ``theta_0`` (a config without
+``theta_0`` reads as {}); their records read with ``numerics`` and ``replay`` null: numerics
 unknown, so a resume compares their outcomes within the task's tolerance, as for any other
 numerics. Format 2 gave each record the method's own request (``requested_theta``,
 ``clipped``) and, beside it, what the rollout was handed (``rollout_requested_theta``,
@@ -154,6 +156,7 @@ SEEDS = Kind("[int >= 0]", _list_of(lambda x: _is_int(x) and x >= 0))
 STR_MAP = Kind("{str: str}", _dict_of(lambda x: isinstance(x, str)))
 PATH_MAP = Kind("{str: str | null}", _dict_of(lambda x: x is None or isinstance(x, str)))
 OBJECT_MAP = Kind("{str: object | null}", _dict_of(lambda x: x is None or isinstance(x, dict)))
+VECTOR_MAP = Kind("{str: [float]}", _dict_of(_list_of(_is_float)))
 OPTIONS = Kind("{str: {str: value}}", _dict_of(lambda x: isinstance(x, dict)))
 CONSTRAIN = Kind('"auto" | "on" | "off"', lambda v: v in ("auto", "on", "off"))
 API = Kind('"chat" | "completions"', lambda v: v in ("chat", "completions"))
@@ -302,6 +305,15 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         "grammar-constrained LLM replies (``--constrain``: auto, on, off); a folder written "
         'before the key existed reads as "off"',
         since=2,
+        required=False,
+    ),
+    Field(
+        "theta_0",
+        VECTOR_MAP,
+        "task -> the start policy of its episodes when the run gave one (``--theta0``); a task "
+        "not listed starts from its own ``theta_0`` (the centre of its bounds); a folder "
+        "without the key (formats 1 and 2) reads as {} (every task from its own)",
+        since=3,
         required=False,
     ),
     Field(
@@ -509,7 +521,10 @@ def check_config(where: str, config: Any) -> dict:
         config = {**config, "constrain": "off"}
     if fmt <= 2:  # before chat: openai: was raw completion; no system message, nothing omitted
         config = {**config, "models": [renamed_spec(m) for m in config["models"]]}
-    config = {"system": None, "omit_params": [], **config}
+    # theta_0 is checked whatever the format: a format-2 folder of a pre-release may hold it
+    check_fields(where, config, [f for f in CONFIG_SCHEMA if f.name == "theta_0"])
+    # absent keys: no system message, nothing omitted, every task from its own theta_0
+    config = {"system": None, "omit_params": [], "theta_0": {}, **config}
     return config
 
 

@@ -144,6 +144,15 @@ class Recording:
     fit_camera: bool = True
 
 
+#: seeds from here on are training instances (datasets are built from them); seeds below are
+#: held-out instances (benchmarks run on them). A task may draw the two from disjoint sets
+#: (rope-swing-gc does: its goals are a finite set of cells)
+TRAINING_SEED_START = 1_000_000
+#: two task parameters are the same when they differ by at most this, relative to the larger
+#: magnitude (absolute below 1): `same_task`
+SAME_TASK_TOLERANCE = 1e-6
+
+
 class TaskInstance(ABC):
     """One draw tau ~ P(tau): hidden parameters fixed, policy free."""
 
@@ -155,6 +164,19 @@ class TaskInstance(ABC):
     @abstractmethod
     def rollout(self, theta: object) -> Rollout:
         """Execute policy theta (clipped to bounds, refused if non-finite) and score it."""
+
+    def task_parameters(self) -> dict[str, float]:
+        """The task this instance poses, by name, in task units: its hidden parameters `tau`
+        and its goal tau_g (``goal[0]``, ``goal[1]``, ...; a goal-conditioned task's `tau`
+        also names it). Two instances whose task parameters agree (`same_task`) are the same
+        task whatever their seeds: a benchmark refuses to hold one out while its dataset was
+        built from the other. Override it when `tau` and `goal` do not hold everything that
+        makes an instance what it is."""
+        goal = [] if self.goal is None else np.asarray(self.goal, dtype=float).reshape(-1)
+        return {
+            **{name: float(value) for name, value in self.tau.items()},
+            **{f"goal[{i}]": float(g) for i, g in enumerate(goal)},
+        }
 
     def record(self, theta: object, rate: float = 30.0) -> Recording:
         """Execute theta like `rollout` and keep its physics at `rate` Hz, for rendering.
@@ -336,9 +358,10 @@ class Task(ABC):
         """The In-Weights task text (paper appendix, "In-Weights Reasoning") for goal `goal`.
 
         Everything from the scene paragraph through the paragraph explaining what each
-        interaction line holds, paragraphs separated by one blank line, written from the task
-        module's own constants so that no number can drift from the simulation. Enables the
-        In-Weights baseline. A task without a description refuses, naming itself.
+        interaction line holds, paragraphs separated by one line break (how the appendix box
+        reads, `icpi.methods.in_weights`), written from the task module's own constants so that
+        no number can drift from the simulation. Enables the In-Weights baseline. A task
+        without a description refuses, naming itself.
         """
         raise TaskError(
             f"task {self.name!r} has no In-Weights description (Task.describe is not implemented)"
@@ -352,6 +375,14 @@ class Task(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
+
+
+def same_task(a: dict[str, float], b: dict[str, float]) -> bool:
+    """Whether two `TaskInstance.task_parameters` are the same task: the same names, and
+    every value within `SAME_TASK_TOLERANCE` (relative; absolute for magnitudes below 1)."""
+    if a.keys() != b.keys():
+        return False
+    return all(abs(a[k] - b[k]) <= SAME_TASK_TOLERANCE * max(1.0, abs(a[k]), abs(b[k])) for k in a)
 
 
 def check_seed(seed: object) -> int:

@@ -557,7 +557,7 @@ class SlideTask(_SlideBase):
 
     ## State, error and cost
     s_t = the puck centre (x, y) in m, sampled at 100 Hz; error e = s_T - tau_g (Sec. 4.2) at
-    the puck's rest, cost = ||e|| in m (Eq. 2); `error_bound` = 3 m per axis.
+    the puck's rest, cost = ||e|| in m (Eq. 2); `error_bound` = 5 m per axis.
 
     ## Start
     Tool contact centre at `TOOL_START` = (0, 0), puck at `PUCK_START` = (0.1, 0), both at
@@ -593,7 +593,7 @@ class SlideTask(_SlideBase):
     def describe(self, goal: np.ndarray) -> str:
         """The paper appendix's In-Weights text of `slide`, byte for byte (for its goal)."""
         goal = check_goal(goal)
-        return "\n\n".join(
+        return "\n".join(
             [
                 DESCRIBE_SCENE,
                 f"The robot tool starts at location {coordinates(TOOL_START)} on the tabletop. "
@@ -676,7 +676,7 @@ class SlideGoalTask(_SlideBase):
         """In-Weights text of `slide-gc` for goal `goal` (table-plane m), as specific as the
         paper's `slide` text: the tool's start follows the approach angle."""
         goal = check_goal(goal)
-        return "\n\n".join(
+        return "\n".join(
             [
                 DESCRIBE_SCENE,
                 f"The puck starts at location {coordinates(PUCK_START)} on the tabletop. The "
