@@ -60,6 +60,10 @@ ExecutorTimeout = Annotated[float | None, Opt(help="Seconds an executor command 
 RunResults = Annotated[Path, Arg(help="A run folder or its results.jsonl.")]
 CacheDir = Annotated[Path | None, Opt(help="Cache directory (default: $ICPI_CACHE_DIR or the user "
     "cache directory).")]
+# tasks
+TaskCheck = Annotated[str | None, Opt("--check", metavar="[NAME]", help="Check tasks against the "
+    "task interface (NAME, comma-separated, or every task when no NAME is given): every missing "
+    "or malformed piece in one report; exit status 1 if a task has an error or is incomplete.")]
 # benchmark
 Tasks = Annotated[list[str] | None, Opt("--task", "-t", help="Tasks to run, comma-separated or "
     "repeated.")]
@@ -225,25 +229,73 @@ def load_models(plans: list[TaskPlan]) -> None:
 
 
 @app.command("tasks")
-def tasks_command() -> None:
-    """List the registered tasks with their policy bounds and units."""
+def tasks_command(check: TaskCheck = None) -> None:
+    """List the registered tasks (built-in and plugins) with their policy bounds, units and
+    source; --check checks tasks against the task interface."""
     import icpi.tasks
 
     with user_errors():
+        if check is not None:
+            check_tasks(_split([check]) or ["all"])
+            return
         rows, versions = [], []
         for name in icpi.tasks.names():
-            task = icpi.tasks.make(name)
+            entry = icpi.tasks.spec(name)
+            try:
+                task = entry.build()
+                eid = icpi.tasks.env_id(task)
+            except Exception as exc:  # a plugin's task that cannot be built: say so, go on
+                say(f"task {name!r} ({entry.source.describe()}) cannot be built: "
+                    f"{type(exc).__name__}: {exc}", prefix="[yellow]warning:[/yellow] ",
+                    err=True)  # fmt: skip
+                continue
             s = task.space
             bounds = [f"{n} [{lo:g}, {hi:g}] {u}" for n, u, lo, hi in zip(s.names, s.units,
                       s.low, s.high, strict=True)]  # fmt: skip
             goal = "conditioned" if task.goal_conditioned else "fixed"
             theta_0 = "\n".join(f"{v:g}" for v in task.theta_0)
-            rows.append((name, goal, "\n".join(bounds), theta_0, icpi.tasks.env_id(task)))
-            versions.append(f"{name}: version {task.version}")
-        columns = ("task", "goal", "policy theta: bounds, units", "theta_0", "gymnasium id")
-        print_table("icpi tasks", columns, rows, caption="theta_0: the start of every method")
+            state = f"{task.state_dim} {task.cost_unit}"
+            rows.append((name, goal, "\n".join(bounds), theta_0, state, eid))
+            versions.append(f"{name}: version {task.version}; from {entry.source.describe()}")
+        columns = ("task", "goal", "policy theta: bounds, units", "theta_0", "state",
+                   "gymnasium id")  # fmt: skip
+        print_table(
+            "icpi tasks",
+            columns,
+            rows,
+            caption="theta_0: the start of every method; "
+            "state: dimension and unit; icpi tasks --check NAME: the task interface",
+        )
         for line in versions:
             say(line, style="dim")
+
+
+def check_tasks(references: list[str]) -> None:
+    """`icpi tasks --check`: each task's report (`icpi.tasks.check`), one line per kind of
+    finding; exit status 1 when a task has an error or is incomplete."""
+    import icpi.tasks
+
+    chosen = icpi.tasks.names() if references == ["all"] else references
+    failed = False
+    for failure in icpi.tasks.plugin_failures():
+        say(failure.message, prefix="[bold red]error:[/bold red] ")
+        failed = True
+    for reference in chosen:
+        with console.status(f"checking {reference} ..."):
+            try:
+                task = icpi.tasks.make(reference)
+            except icpi.tasks.TaskError:
+                raise
+            except Exception as exc:
+                report = icpi.tasks.TaskReport(reference, errors=[
+                    f"cannot be built: {type(exc).__name__}: {exc}"])  # fmt: skip
+            else:
+                report = icpi.tasks.check(task)
+        for line in report.lines():
+            say(line)
+        failed = failed or not report.ok
+    if failed:
+        raise typer.Exit(1)
 
 
 @app.command("methods")
@@ -268,9 +320,9 @@ def methods_command(name: MethodName = None) -> None:
             return
         yes = {True: "yes", False: "no"}
         rows = [(e.name, e.label, e.group, yes[e.needs_dataset], yes[e.uses_llm],
-                 ", ".join(sorted(e.tags)), ", ".join(o.name for o in e.options))
+                 ", ".join(sorted(e.tags)), ", ".join(o.name for o in e.options), e.source)
                 for e in icpi.methods.specs()]  # fmt: skip
-        columns = ("method", "label", "group", "dataset", "LLM", "tags", "options")
+        columns = ("method", "label", "group", "dataset", "LLM", "tags", "options", "from")
         print_table("icpi methods", columns, rows, caption="icpi methods NAME: a method's options")
 
 
@@ -572,7 +624,7 @@ def cache_clear_command(cache: CacheDir = None, model: ModelReplies = None) -> N
 
 
 #: options whose value may be left out on the command line, and what they then mean
-OPTIONAL_VALUES = {"--ray": "local"}
+OPTIONAL_VALUES = {"--ray": "local", "--check": "all"}
 
 
 def with_optional_values(args: list[str]) -> list[str]:

@@ -20,6 +20,9 @@ name                   method                                            dataset
 ``icpi-state-goal``    ICPI on [theta, s_t, tau_g] (Sec. 5.2 ablation)   yes      yes
 =====================  ================================================  =======  ===
 
+Installed plugins add methods through the entry-point group ``icpi.methods``
+(`icpi.methods.registry`).
+
 Tags: ``paper`` (Table 1's seven), ``quickstart`` (the quickstart preset: the baselines and
 ICPI, one LLM method, to stay within its time budget), ``ablation`` (Table 2's rows).
 """
@@ -32,6 +35,7 @@ from icpi.methods import in_weights as _in_weights
 from icpi.methods import random_shooting as _random_shooting
 from icpi.methods.base import Method, MethodError, Proposal, best_so_far, episode_rng
 from icpi.methods.registry import (
+    ENTRY_POINT_GROUP,
     GROUPS,
     MethodOption,
     MethodSpec,
@@ -39,6 +43,7 @@ from icpi.methods.registry import (
     names,
     needs_dataset,
     parse_options,
+    plugin_failures,
     register,
     spec,
     specs,
@@ -46,6 +51,7 @@ from icpi.methods.registry import (
 )
 
 __all__ = [
+    "ENTRY_POINT_GROUP",
     "GROUPS",
     "Method",
     "MethodError",
@@ -58,6 +64,7 @@ __all__ = [
     "names",
     "needs_dataset",
     "parse_options",
+    "plugin_failures",
     "register",
     "spec",
     "specs",

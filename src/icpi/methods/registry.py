@@ -11,20 +11,39 @@ Options are typed keyword arguments of the factory. Each is declared once (`Meth
 name, type, default, one-line help); `make` refuses an unknown or ill-typed option by name
 and lists the accepted ones, and `parse_options` turns the command line's ``NAME=VALUE``
 texts into typed values for the methods of a run.
+
+Methods from outside the package: an installed distribution declares an entry point in the
+group `ENTRY_POINT_GROUP` (``icpi.methods``) naming a module whose import calls `register`
+(or a function that does, called without arguments)::
+
+    [project.entry-points."icpi.methods"]
+    my-method = "my_methods"
+
+Entry points are read through ``importlib.metadata`` on the registry's first use (in every
+process: worker processes and Ray tasks find them the same way); a plugin that fails to
+import or register is one `PluginWarning` line naming it and its entry point, registers
+nothing, and leaves the other methods alone.
 """
 
 from __future__ import annotations
 
 import importlib
 import math
+import types
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from importlib import metadata
 from typing import Any
 
 from icpi.data.dataset import ImprovementDataset
 from icpi.llm.base import LanguageModel
 from icpi.methods.base import Method, MethodError
+from icpi.tasks import PluginWarning
 from icpi.tasks.base import Task
+
+#: the entry-point group of method plugins (``[project.entry-points."icpi.methods"]``)
+ENTRY_POINT_GROUP = "icpi.methods"
 
 #: Table 1's row groups, in the paper's order (Sec. 5.1.2): model-free and dataset baselines,
 #: LLM baselines, ICPI and its variants
@@ -145,6 +164,8 @@ class MethodSpec:
     inputs: str | None = None
     #: the keyword options the factory accepts, in the order `icpi methods` lists them
     options: tuple[MethodOption, ...] = ()
+    #: where the registration came from: "icpi", or the plugin's "DISTRIBUTION VERSION"
+    source: str = "icpi"
 
     def option(self, name: str) -> MethodOption:
         """The declared option `name`; an unknown name lists the accepted ones."""
@@ -187,6 +208,59 @@ class MethodSpec:
 
 #: name -> spec, in registration order
 _REGISTRY: dict[str, MethodSpec] = {}
+#: the plugin being loaded (its source text), while it is
+_loading: list[str] = []
+_plugins_loaded = False
+#: one line per plugin that failed to load in this process
+_FAILURES: list[str] = []
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def load_entry_points(group: str = ENTRY_POINT_GROUP) -> None:
+    """Register the methods of every installed plugin's entry point in `group` (once per
+    process); a plugin that fails is one `PluginWarning` and registers nothing."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    try:
+        found = list(metadata.entry_points(group=group))
+    except Exception as exc:  # unreadable metadata of some distribution
+        _FAILURES.append(f"the installed method plugins could not be listed: {_one_line(exc)}")
+        warnings.warn(_FAILURES[-1], PluginWarning, stacklevel=3)
+        return
+    for ep in found:
+        dist = ep.dist.name if ep.dist is not None else None
+        source = " ".join(v for v in (dist, ep.dist.version if ep.dist else None) if v)
+        plugin = f"plugin {source}" if source else "a plugin"
+        before = set(_REGISTRY)
+        _loading.append(source or ep.value)
+        try:
+            loaded = ep.load()
+            if not isinstance(loaded, types.ModuleType):
+                if not callable(loaded):
+                    raise TypeError(f"{loaded!r} is neither a module nor a function")
+                loaded()
+            if set(_REGISTRY) == before:
+                raise ValueError("it registered no method (icpi.methods.register)")
+        except Exception as exc:
+            for name in set(_REGISTRY) - before:
+                del _REGISTRY[name]
+            _FAILURES.append(f"{plugin} (entry point {group}: {ep.name} = {ep.value}) was not "
+                             f"loaded: {_one_line(exc)}")  # fmt: skip
+            warnings.warn(_FAILURES[-1], PluginWarning, stacklevel=3)
+        finally:
+            _loading.pop()
+
+
+def plugin_failures() -> list[str]:
+    """The method plugins that failed to load in this process, one line each."""
+    load_entry_points()
+    return list(_FAILURES)
 
 
 def register(
@@ -221,6 +295,7 @@ def register(
         factory=factory,
         inputs=inputs,
         options=tuple(options),
+        source=_loading[-1] if _loading else "icpi",
     )
     _REGISTRY[name] = entry
     return entry
@@ -228,6 +303,7 @@ def register(
 
 def specs(tag: str | None = None) -> list[MethodSpec]:
     """Registered methods in table order (group, then registration), optionally by tag."""
+    load_entry_points()
     chosen = [s for s in _REGISTRY.values() if tag is None or tag in s.tags]
     return sorted(chosen, key=lambda s: GROUPS.index(s.group))
 
@@ -238,11 +314,16 @@ def names(tag: str | None = None) -> list[str]:
 
 
 def spec(name: str) -> MethodSpec:
-    """The registration of method `name`; an unknown name lists the known ones."""
+    """The registration of method `name`; an unknown name lists the known ones (and the
+    plugins that failed to load)."""
+    load_entry_points()
     try:
         return _REGISTRY[name]
     except (KeyError, TypeError):
-        raise MethodError(f"unknown method {name!r}; known methods: {', '.join(names())}") from None
+        failed = "".join(f"; {line}" for line in _FAILURES)
+        raise MethodError(
+            f"unknown method {name!r}; known methods: {', '.join(names())}{failed}"
+        ) from None
 
 
 def needs_dataset(name: str) -> bool:

@@ -6,8 +6,10 @@
 >>> result = instance.rollout(task.theta_0)
 >>> result.cost, result.error
 
-The task interface is `Task` / `TaskInstance` (:mod:`icpi.tasks.base`); tasks are registered
-beside their code and listed by :mod:`icpi.tasks.registry`. Modules: ``slide``, ``rope_swing``,
+The task interface is `Task` / `TaskInstance` (:mod:`icpi.tasks.base`), checked by
+:mod:`icpi.tasks.check`; tasks are registered beside their code, or by installed plugins
+(entry points ``icpi.tasks``) and modules named as ``MODULE:NAME``, and listed by
+:mod:`icpi.tasks.registry`. Modules: ``slide``, ``rope_swing``,
 ``roll`` (the simulated tasks, each with its scene file), ``trajectory`` (the strike path of
 the arm tasks), ``sim`` (compiling and stepping scenes), ``render`` and ``video`` (offscreen
 rendering), ``gym`` (Gymnasium environments), ``arms/`` (the generated robot arms) and
@@ -31,10 +33,24 @@ from icpi.tasks.base import (  # noqa: E402
     TaskError,
     TaskInstance,
 )
-from icpi.tasks.registry import TaskSpec, env_id, make, names, register, spec  # noqa: E402
+from icpi.tasks.check import TaskReport, check, implements  # noqa: E402
+from icpi.tasks.registry import (  # noqa: E402
+    ENTRY_POINT_GROUP,
+    PluginWarning,
+    TaskSource,
+    TaskSpec,
+    env_id,
+    make,
+    names,
+    plugin_failures,
+    register,
+    spec,
+)
 from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
+    "ENTRY_POINT_GROUP",
+    "PluginWarning",
     "PolicySpace",
     "Recording",
     "Rollout",
@@ -42,11 +58,16 @@ __all__ = [
     "Task",
     "TaskError",
     "TaskInstance",
+    "TaskReport",
+    "TaskSource",
     "TaskSpec",
+    "check",
     "env_id",
+    "implements",
     "make",
     "names",
     "output_format",
+    "plugin_failures",
     "register",
     "render_rollout",
     "spec",

@@ -133,9 +133,16 @@ class TaskInstance(ABC):
     def record(self, theta: object, rate: float = 30.0) -> Recording:
         """Execute theta like `rollout` and keep its physics at `rate` Hz, for rendering.
 
-        Simulated tasks implement it; others refuse, naming the task.
+        Optional: enables ``icpi render`` and the frames of ``icpi figure qualitative``
+        (without it the figure draws the state panels alone). MuJoCo tasks get it from
+        `SimulatedInstance`; others refuse, naming the task.
         """
         raise TaskError(f"task {self.task.name!r} cannot record its rollouts for rendering")
+
+    @property
+    def recordable(self) -> bool:
+        """Whether this instance implements `record` (rendering)."""
+        return type(self).record is not TaskInstance.record
 
 
 class SimulatedInstance(TaskInstance):
@@ -193,7 +200,9 @@ class Task(ABC):
     and `sample`; a task declares the data members as class attributes (or properties, for a
     value computed per object, as `roll-gc-real`'s `error_bound`). Optional: the attributes and
     methods below with a default, each saying what it enables (DEVELOPERS.md, "Writing a
-    task").
+    task"; docs/your-own-task.md). `icpi.tasks.check` (``icpi tasks --check NAME``) names
+    every missing or malformed piece of a task in one report; a goal-conditioned task must
+    implement `instance` (goal, seed), a real one `attach`.
     """
 
     # ------------------------------------------------------------------------- required
@@ -247,9 +256,9 @@ class Task(ABC):
     #: the scene camera that rendering uses by default (`TaskInstance.record`, ``icpi render``,
     #: the qualitative figure)
     camera: str = "overview"
-    #: names of the two state coordinates (s_t), for the qualitative figure's axes; None: the
-    #: figure says "first / second coordinate"
-    state_labels: tuple[str, str] | None = None
+    #: names of the state coordinates (s_t, `state_dim` of them), for the qualitative
+    #: figure's axes; None: the figure says "first / second ... coordinate"
+    state_labels: tuple[str, ...] | None = None
     #: how ``icpi dataset build`` builds the task's dataset by default: "brute-force" (theta*
     #: searched per training instance, `icpi.data.build`) or "hindsight" (paper Sec. 4.4,
     #: `icpi.data.hindsight`; a goal-conditioned task whose `instance(None)` has no goal)
