@@ -9,7 +9,8 @@ noisy) and the same examples on every run, so a failure in CI reproduces on a la
 example database is written into the checkout.
 
 No test reads or fills the user's response cache (``$ICPI_CACHE_DIR`` points at a session
-folder); `local_llm_server` starts the embedded model behind a local HTTP server.
+folder) or the user's data directory of datasets (``$ICPI_DATA_DIR`` too);
+`local_llm_server` starts the embedded model behind a local HTTP server.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ def _private_response_cache(tmp_path_factory):
     user's response cache (a test that needs a cache of its own passes a directory)."""
     mp = pytest.MonkeyPatch()
     mp.setenv("ICPI_CACHE_DIR", str(tmp_path_factory.mktemp("icpi-cache")))
+    mp.setenv("ICPI_DATA_DIR", str(tmp_path_factory.mktemp("icpi-data")))
     yield
     mp.undo()
 

@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import sys
 import zipfile
 from dataclasses import dataclass, field
 from importlib import resources
@@ -76,11 +78,12 @@ class DatasetError(InputError):
     """A dataset file that is missing, corrupted, of another version or inconsistent."""
 
 
-def _rebuild_hint(task: object = None) -> str:
+def _rebuild_hint(task: object = None, path: str | Path | None = None) -> str:
     name = task if isinstance(task, str) and task else "TASK"
+    out = f" --out {path}" if path is not None else ""
     return (
-        f"rebuild it with `icpi dataset build --task {name}` (a hindsight dataset: with "
-        "`icpi dataset collect`)"
+        f"rebuild it with `icpi dataset build --task {name}{out}` (a dataset gathered on a "
+        f"real system: with `icpi dataset collect --task {name}{out} ...`)"
     )
 
 
@@ -299,7 +302,7 @@ def _read_arrays(path: Path) -> dict[str, np.ndarray]:
             if sorted(names) != sorted(expected):
                 raise DatasetError(
                     f"dataset file {path} holds {sorted(names)}, expected exactly "
-                    f"{sorted(expected)}; {_rebuild_hint()}"
+                    f"{sorted(expected)}; {_rebuild_hint(path=path)}"
                 )
             arrays = {}
             for name in names:
@@ -317,7 +320,7 @@ def _read_arrays(path: Path) -> dict[str, np.ndarray]:
         # SyntaxError, UnicodeDecodeError), a size field read as huge (MemoryError), ...
         raise DatasetError(
             f"dataset file {path} is corrupted, truncated or not an icpi dataset "
-            f"({_qualified(type(exc))}: {exc}); {_rebuild_hint()}"
+            f"({_qualified(type(exc))}: {exc}); {_rebuild_hint(path=path)}"
         ) from exc
     return arrays
 
@@ -348,7 +351,7 @@ def _read_header(path: Path, array: np.ndarray) -> dict:
     if version != FORMAT_VERSION or isinstance(version, bool):
         raise DatasetError(
             f"dataset file {path} has format version {version!r}; this icpi reads version "
-            f"{FORMAT_VERSION} only; {_rebuild_hint(header.get('task'))}"
+            f"{FORMAT_VERSION} only; {_rebuild_hint(header.get('task'), path)}"
         )
     for key, kind in _HEADER_KEYS.items():
         value = header.get(key)
@@ -367,13 +370,14 @@ def load(path: str | Path) -> ImprovementDataset:
     """Read a dataset file, refusing anything missing, corrupted, foreign or malformed."""
     path = Path(path)
     if not path.is_file():
-        raise DatasetError(f"dataset file {path} does not exist; {_rebuild_hint()}")
+        raise DatasetError(f"dataset file {path} does not exist; {_rebuild_hint(path=path)}")
     arrays = _read_arrays(path)
     header = _read_header(path, arrays.pop("header"))
     if content_sha256(header, arrays) != header["sha256"]:
         raise DatasetError(
             f"dataset file {path} fails its integrity check (the SHA-256 of its content differs "
-            f"from the header's): it is corrupted or was edited; {_rebuild_hint(header['task'])}"
+            f"from the header's): it is corrupted or was edited; "
+            f"{_rebuild_hint(header['task'], path)}"
         )
     try:
         states = _split_states(arrays["states"], arrays["state_offsets"], header["n_examples"])
@@ -415,17 +419,63 @@ def shipped_path(task: str) -> Path:
     return Path(str(resources.files("icpi.data").joinpath("files", f"{task}.npz")))
 
 
+#: the environment variable that overrides `data_dir`
+DATA_DIR_ENV = "ICPI_DATA_DIR"
+
+
+def data_dir() -> Path:
+    """Where ``icpi dataset build`` saves datasets by default: ``$ICPI_DATA_DIR``, else the
+    platform's user data directory + ``icpi/datasets`` (``$XDG_DATA_HOME`` or
+    ``~/.local/share`` on Linux, ``~/Library/Application Support`` on macOS,
+    ``%LOCALAPPDATA%`` on Windows). Never inside the installed package."""
+    env = os.environ.get(DATA_DIR_ENV, "").strip()
+    if env:
+        return Path(env).expanduser().resolve()
+    home = Path.home()
+    if sys.platform == "darwin":
+        base = home / "Library" / "Application Support"
+    elif os.name == "nt":
+        base = Path(os.environ.get("LOCALAPPDATA") or home / "AppData" / "Local")
+    else:
+        base = Path(os.environ.get("XDG_DATA_HOME") or home / ".local" / "share")
+    return base / "icpi" / "datasets"
+
+
+def user_path(task: str) -> Path:
+    """Where ``icpi dataset build --task TASK`` saves TASK's dataset by default."""
+    return data_dir() / f"{task}.npz"
+
+
+def default_path(task: str) -> Path | None:
+    """The dataset a task uses when none is given: the shipped one, else the one in the user
+    data directory (`user_path`), else None."""
+    for path in (shipped_path(task), user_path(task)):
+        if path.is_file():
+            return path
+    return None
+
+
 def load_for(
     task_name: str, task_version: str, path: str | Path | None = None
 ) -> ImprovementDataset:
-    """Load the dataset for a task (the shipped one unless `path` is given) and check it fits."""
-    dataset = load(shipped_path(task_name) if path is None else path)
+    """Load the dataset for a task (its `default_path` unless `path` is given) and check it
+    fits."""
+    if path is None:
+        path = default_path(task_name)
+        if path is None:
+            raise DatasetError(
+                f"task {task_name!r} has no dataset: none is shipped, and none is in "
+                f"{user_path(task_name)}; build one with `icpi dataset build --task "
+                f"{task_name}` (saved there), or pass --dataset FILE"
+            )
+    dataset = load(path)
     if dataset.task != task_name:
-        raise DatasetError(f"dataset is for task {dataset.task!r}, not {task_name!r}")
+        raise DatasetError(f"dataset {path} is for task {dataset.task!r}, not {task_name!r}")
     if dataset.task_version != task_version:
         raise DatasetError(
-            f"dataset for {task_name!r} was built with task version {dataset.task_version!r}, "
-            f"the task is now version {task_version!r}; {_rebuild_hint(task_name)}"
+            f"dataset {path} for {task_name!r} was built with task version "
+            f"{dataset.task_version!r}, the task is now version {task_version!r}; "
+            f"{_rebuild_hint(task_name, path)}"
         )
     return dataset
 

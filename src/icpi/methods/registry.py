@@ -401,14 +401,14 @@ def make(
     options = entry.check_options(options)
     if entry.needs_dataset:
         if dataset is None:
-            from icpi.data.dataset import load_for, shipped_path
+            from icpi.data.dataset import default_path, load_for, user_path
 
-            shipped = shipped_path(task.name)
-            if not shipped.is_file():
+            if default_path(task.name) is None:
                 raise MethodError(
-                    f"method {name!r} needs a policy-improvement dataset for task {task.name!r} "
-                    f"and none is shipped ({shipped}); build one with "
-                    f"`icpi dataset build --task {task.name}` and pass it"
+                    f"method {name!r} needs a policy-improvement dataset for task {task.name!r}; "
+                    f"none is shipped, and none is in {user_path(task.name)}: build one with "
+                    f"`icpi dataset build --task {task.name}` (saved there, where it is then "
+                    "found), or pass --dataset FILE"
                 )
             dataset = load_for(task.name, str(task.version))
         check_dataset(task, dataset)
