@@ -129,3 +129,98 @@ def test_theta_text_is_numbers_or_refused_naming_the_part():
     assert np.isnan(parse_theta("nan")[0])  # the task refuses it, naming its parameters
     with pytest.raises(InputError, match="'x' in '0,x,1' is not a number"):
         parse_theta("0,x,1")
+
+
+# ------------------------------------------------- where tasks and datasets are found again
+
+
+def run_with_dataset(tmp_path, monkeypatch, where="data/fake.npz"):
+    """A finished run of the fake task with a dataset file given by a relative path, started
+    from `tmp_path`; returns (run folder, dataset path)."""
+    from experiment_fakes import fake_dataset
+
+    monkeypatch.chdir(tmp_path)
+    path = fake_dataset(FakeTask()).save(tmp_path / where)
+    settings = resolve_benchmark(tasks=["fake"], methods=["halfway"], models=["fake"],
+                                 instances=2, iterations=1, datasets=[Path(where)])  # fmt: skip
+    run_benchmark(settings.plan_request(), instances=list(settings.seeds), iterations=1,
+                  out=Path("run"))  # fmt: skip
+    return tmp_path / "run", path
+
+
+def test_a_run_records_the_dataset_by_absolute_path_and_resumes_from_anywhere(
+    fakes, tmp_path, monkeypatch
+):
+    folder, path = run_with_dataset(tmp_path, monkeypatch)
+    config = read_config(folder)
+    assert config["dataset_files"] == {"fake": str(path.resolve())}
+    assert config["task_sources"] == {"fake": {"kind": "registered", "module": None,
+                                               "distribution": None, "version": None,
+                                               "entry_point": None}}  # fmt: skip
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    got = resolve_benchmark(out=folder)
+    assert got.datasets == (path.resolve(),)
+    run_benchmark(got.plan_request(), instances=list(got.seeds), iterations=got.iterations,
+                  out=folder)  # fmt: skip
+
+
+def test_a_relative_path_of_an_older_folder_is_found_beside_the_run_by_its_checksum(
+    fakes, tmp_path, monkeypatch
+):
+    import json
+
+    folder, path = run_with_dataset(tmp_path, monkeypatch)
+    config = json.loads((folder / "config.json").read_text())
+    config["dataset_files"] = {"fake": "data/fake.npz"}  # as written before absolute paths
+    del config["task_sources"]  # ... and before sources were recorded
+    (folder / "config.json").write_text(json.dumps(config))
+    monkeypatch.chdir(tmp_path / "data")
+    assert resolve_benchmark(out=folder).datasets == (path.resolve(),)
+    got = resolve_benchmark(out=folder)
+    # the older folder's config lacks task_sources: resume does not compare it
+    run_benchmark(got.plan_request(), instances=list(got.seeds), iterations=1, out=folder)
+
+
+def test_a_missing_or_changed_dataset_names_the_file_and_what_to_pass(fakes, tmp_path, monkeypatch):
+    from experiment_fakes import fake_dataset
+
+    folder, path = run_with_dataset(tmp_path, monkeypatch)
+    moved = path.rename(tmp_path / "moved.npz")
+    with pytest.raises(
+        InputError,
+        match=(
+            rf"cannot resume {folder}: its task 'fake' used the dataset {path.resolve()} \(sha256 "
+            r"[0-9a-f]{16}\.\.\., 4 examples\), which is not there now; pass --dataset FILE"
+        ),
+    ):
+        resolve_benchmark(out=folder)  # fmt: skip
+    assert resolve_benchmark(out=folder, datasets=[moved]).datasets == (moved,)
+    fake_dataset(FakeTask(), seeds=(200, 201)).save(path)  # other content at the same path
+    with pytest.raises(InputError, match=f"{path.resolve()} exist but hold other content"):
+        resolve_benchmark(out=folder)
+
+
+def test_resume_refuses_a_task_from_another_source(fakes, tmp_path, monkeypatch):
+    import json
+
+    folder, _ = run_with_dataset(tmp_path, monkeypatch)
+    config = json.loads((folder / "config.json").read_text())
+    config["task_sources"]["fake"] = {"kind": "entry-point", "module": "lab_tasks",
+                                      "distribution": "lab-tasks", "version": "1.0",
+                                      "entry_point": "lab = lab_tasks"}  # fmt: skip
+    (folder / "config.json").write_text(json.dumps(config))
+    got = resolve_benchmark(out=folder)
+    with pytest.raises(InputError, match="its config differs in task_sources .*lab-tasks"):
+        run_benchmark(got.plan_request(), instances=list(got.seeds), iterations=1, out=folder)
+
+
+def test_a_module_task_resumes_as_module_colon_name():
+    from icpi.experiments.config import task_reference, task_references
+
+    module = {"kind": "module", "module": "my_tasks", "distribution": None, "version": None}
+    assert task_reference("throw-gc", module) == "my_tasks:throw-gc"
+    assert task_reference("slide", {"kind": "builtin", "module": "icpi.tasks.slide"}) == "slide"
+    assert task_references({"tasks": ["a", "b"], "task_sources": {"a": module}}) == {
+        "a": "my_tasks:a", "b": "b"}  # fmt: skip

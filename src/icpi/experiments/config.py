@@ -1,7 +1,8 @@
 """The config of a run: what was asked for, and whether a folder may be resumed with it.
 
-:func:`make_config` writes down everything that determines a run's records (tasks and their
-versions, methods, models, method options, seeds, K, the sha256 of every dataset file);
+:func:`make_config` writes down everything that determines a run's records (tasks, their
+versions and where they came from, methods, models, method options, seeds, K, the sha256
+and absolute path of every dataset file);
 :func:`prepare_folder` creates a run folder with it, or checks that an existing folder was
 started with the same config and names the keys that differ otherwise. The file itself is
 read and written by :mod:`icpi.experiments.store`.
@@ -17,6 +18,7 @@ from typing import Any
 
 from icpi.experiments.plans import RunnerError, TaskPlan
 from icpi.experiments.store import (
+    COMPARED_WHEN_RECORDED,
     FORMAT,
     INFORMATIVE_CONFIG_KEYS,
     RESULTS_FILE,
@@ -77,7 +79,12 @@ def make_config(
         "icpi_version": icpi_version(),
         "datasets": datasets,
         "dataset_files": {
-            plan.task.name: str(plan.dataset_file) if plan.dataset_file else None for plan in plans
+            plan.task.name: str(Path(plan.dataset_file).resolve()) if plan.dataset_file else None
+            for plan in plans
+        },
+        "task_sources": {
+            plan.task.name: plan.source.as_json() if plan.source is not None else None
+            for plan in plans
         },
         "cost_units": {plan.task.name: str(plan.task.cost_unit) for plan in plans},
         "created": utc_now(),
@@ -99,10 +106,28 @@ def _constrain(plans: Sequence[TaskPlan]) -> str:
 
 
 def config_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
-    """Keys whose values differ between two configs (ignoring informative-only keys)."""
+    """Keys whose values differ between two configs (ignoring informative-only keys, and
+    keys that `old` was written before: `COMPARED_WHEN_RECORDED`)."""
     old_j, new_j = to_jsonable(old), to_jsonable(new)
     keys = (set(old_j) | set(new_j)) - INFORMATIVE_CONFIG_KEYS
+    keys -= {k for k in COMPARED_WHEN_RECORDED if k not in old_j}
     return sorted(k for k in keys if old_j.get(k) != new_j.get(k))
+
+
+def task_reference(name: str, source: Mapping[str, Any] | None) -> str:
+    """What `icpi.tasks.make` takes to find a run's task again from its recorded source
+    (config.json's ``task_sources``): "MODULE:NAME" for a task of a module named on the
+    command line, else the name (built-in and plugin tasks are registered by name in every
+    process)."""
+    if source and source.get("kind") == "module" and source.get("module"):
+        return f"{source['module']}:{name}"
+    return name
+
+
+def task_references(config: Mapping[str, Any]) -> dict[str, str]:
+    """Task name -> `task_reference` of every task of a run's config."""
+    sources = config.get("task_sources") or {}
+    return {name: task_reference(name, sources.get(name)) for name in config["tasks"]}
 
 
 def _short(value: Any, limit: int = 120) -> str:

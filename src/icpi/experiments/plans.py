@@ -21,6 +21,7 @@ from icpi.data.dataset import ImprovementDataset
 from icpi.errors import InputError
 from icpi.methods.base import Method
 from icpi.tasks.base import Task
+from icpi.tasks.registry import TaskSource
 
 #: (method registry name, model spec or None): one method of a plan
 MethodKey = tuple[str, "str | None"]
@@ -52,6 +53,8 @@ class TaskPlan:
     language_models: dict[str, Any] = field(default_factory=dict)
     #: keyword options of ``icpi.llm.make_model`` every model was built with (constrain, ...)
     model_options: dict[str, Any] = field(default_factory=dict)
+    #: where the task came from (`icpi.tasks.TaskSource`; config.json's ``task_sources``)
+    source: TaskSource | None = None
 
     def __post_init__(self) -> None:
         models = list(dict.fromkeys(self.models))
@@ -122,7 +125,9 @@ class PlanRequest:
 
     The plans are built once per process: calling it again returns the same plans. It
     pickles without them, so a worker process or a Ray task builds its own from it (loading
-    tasks, datasets and models once there).
+    tasks, datasets and models once there). `tasks` are task references as ``make`` takes
+    them (a name, or "MODULE:NAME" for a task of a module on the path), so a fresh interpreter
+    finds a plugin's or a module's task as this one did.
     """
 
     tasks: tuple[str, ...]
@@ -176,15 +181,16 @@ def build_plans(
     from icpi.data import dataset as data
     from icpi.llm.lazy import LazyModel
 
-    task_names = list(tasks)
-    if not task_names:
+    references = [str(t).strip() for t in tasks]
+    if not references:
         raise RunnerError(f"no task given; known tasks: {', '.join(task_registry.names())}")
-    known_tasks = task_registry.names()
-    for name in task_names:
-        if name not in known_tasks:
-            raise RunnerError(f"unknown task {name!r}; known tasks: {', '.join(known_tasks)}")
-    if len(set(task_names)) != len(task_names):
-        raise RunnerError(f"a task is given twice: {task_names}")
+    specs_by_name = {}
+    for reference in references:
+        entry = task_registry.spec(reference)  # refuses an unknown task, listing the known ones
+        if entry.name in specs_by_name:
+            raise RunnerError(f"a task is given twice: {references}")
+        specs_by_name[entry.name] = entry
+    task_names = list(specs_by_name)
     if not hasattr(method_registry, "make"):
         raise RunnerError("the method registry icpi.methods is not available in this install")
     known_methods = list(method_registry.names())
@@ -211,7 +217,7 @@ def build_plans(
 
     explicit: dict[str, Path] = {}
     for file in dataset_files:
-        path = Path(file)
+        path = Path(file).expanduser().resolve()
         found = data.load(path)
         if found.task not in task_names:
             raise RunnerError(
@@ -226,10 +232,8 @@ def build_plans(
     lazy = {spec: LazyModel(spec, options=model_options) for spec in specs}
     plans = []
     for name in task_names:
-        task = task_registry.make(name)
-        path = explicit.get(name)
-        if path is None and data.shipped_path(name).is_file():
-            path = data.shipped_path(name)
+        task = specs_by_name[name].build()
+        path = explicit.get(name) or data.default_path(name)
         dataset = data.load_for(name, str(task.version), path) if path is not None else None
         built = _build_methods(method_registry, task, dataset, method_names, lazy, options)
         plans.append(
@@ -242,6 +246,7 @@ def build_plans(
                 options={m: dict(v) for m, v in options.items() if v},
                 language_models={spec: lazy[spec] for spec in specs},
                 model_options=model_options,
+                source=specs_by_name[name].source,
             )
         )
     return plans

@@ -20,6 +20,7 @@ from typing import Any
 
 from icpi.errors import InputError
 from icpi.experiments import presets
+from icpi.experiments.config import file_sha256, task_references
 from icpi.experiments.plans import PlanRequest
 from icpi.experiments.pools import Pool, SerialPool
 from icpi.experiments.store import read_config
@@ -136,15 +137,14 @@ def resolve_benchmark(
                 f"--preset ({' | '.join(presets.names())}), or --out DIR of a run to resume"
             )
         # resume with the folder's own settings; any option given must match them
-        task_names = list(previous["tasks"])
+        task_names = list(task_references(previous).values())
         method_names = method_names or list(previous["methods"])
         seeds = [int(s) for s in previous["instances"]]
         iterations = iterations or int(previous["iterations"])
         models = models or list(previous["models"])
         parsed = previous["options"] if not options else None
         constrain = constrain or previous["constrain"]
-        files = previous["dataset_files"]
-        datasets = datasets or [Path(p) for p in files.values() if p]
+        datasets = locate_datasets(previous, out, datasets)
         if instances is not None and instances != len(seeds):
             raise InputError(f"--instances {instances} differs from the run's {len(seeds)}")
         resumed = out
@@ -175,6 +175,49 @@ def resolve_benchmark(
         model_options=llm,
         resumed=resumed,
     )
+
+
+def locate_datasets(
+    config: Mapping[str, Any], folder: Path, given: Sequence[Path] = ()
+) -> list[Path]:
+    """The dataset files to resume run `folder` (its `config`) with, from any directory.
+
+    A file given (``--dataset``) is used for its task; for every other task that had a
+    dataset, the recorded path (absolute; a relative one, written before paths were recorded
+    absolute, from the current directory, then beside the run folder), then the task's
+    default datasets (`icpi.data.default_path`), are tried, and the first whose sha256 is the
+    recorded one is used. None: an InputError that names the file, its sha256 and the
+    ``--dataset`` to pass."""
+    from icpi.data import load, shipped_path, user_path
+
+    chosen = [Path(p) for p in given]
+    covered = {load(path).task for path in chosen}
+    files, recorded = config.get("dataset_files") or {}, config.get("datasets") or {}
+    for task, entry in recorded.items():
+        if entry is None or task in covered or not entry.get("sha256"):
+            continue
+        sha, path = entry["sha256"], files.get(task)
+        candidates: list[Path] = []
+        if path:
+            path = Path(path)
+            candidates += [path] if path.is_absolute() else [path, folder.parent / path,
+                                                             folder / path]  # fmt: skip
+        candidates += [shipped_path(task), user_path(task)]
+        changed = []
+        for candidate in dict.fromkeys(candidates):
+            if candidate.is_file():
+                if file_sha256(candidate) == sha:
+                    chosen.append(candidate.resolve())
+                    break
+                changed.append(str(candidate))
+        else:
+            where = f" ({', '.join(changed)} exist but hold other content)" if changed else ""
+            raise InputError(
+                f"cannot resume {folder}: its task {task!r} used the dataset {path} (sha256 "
+                f"{sha[:16]}..., {entry.get('examples')} examples), which is not there now"
+                f"{where}; pass --dataset FILE with that file (the same content) to resume"
+            )
+    return chosen
 
 
 def model_options(

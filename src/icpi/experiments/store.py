@@ -26,6 +26,15 @@ record is read as format 2 with the method's request taken from its ``proposal``
 one. A format-1 config had one ``model`` instead of ``models`` and no ``options``. Old run
 folders are read (and resumed) through these rules; nothing is rewritten.
 
+Two config keys came later within format 2, and a folder written before them reads as
+follows: ``task_sources`` (where each task came from: built in, a plugin's entry point, a
+module) is absent, and resume then does not compare it (the tasks are found by name, as
+then); ``dataset_files`` held paths as given (relative to the directory the run was started
+from) where it now holds absolute ones: resume looks a relative path up from the current
+directory, then beside the run folder, then among the default datasets (shipped, and the
+user data directory), taking only a file whose sha256 is the recorded one
+(:func:`icpi.experiments.settings.locate_datasets`).
+
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
 that was written, bit for bit (resume relies on this). The file is strict JSON: a
 non-finite float (in a method's request, ``proposal`` or ``rollout_info``) is written as the
@@ -258,7 +267,22 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         OBJECT_MAP,
         "task -> sha256 of its dataset file, examples and training instances (null: none)",
     ),
-    Field("dataset_files", PATH_MAP, "task -> dataset path (informative)"),
+    Field(
+        "dataset_files",
+        PATH_MAP,
+        "task -> absolute path of its dataset file (informative: resume finds the file by it, "
+        "checked by the sha256 of ``datasets``; see above for folders with relative paths)",
+    ),
+    Field(
+        "task_sources",
+        OBJECT_MAP,
+        'task -> where it came from: ``{"kind": "builtin" | "entry-point" | "module" | '
+        '"registered", "module", "distribution", "version", "entry_point"}`` '
+        "(`icpi.tasks.TaskSource`); resume refuses another source (a module task is found "
+        "again as MODULE:NAME); absent in folders written before it (not compared then)",
+        since=2,
+        required=False,
+    ),
     Field(
         "cost_units",
         STR_MAP,
@@ -281,6 +305,9 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
 INFORMATIVE_CONFIG_KEYS = frozenset(
     {"created", "dataset_files", "cost_units", "format", "executor"}
 )
+#: config keys compared on resume only when the folder's config holds them (added later
+#: within a format: an older folder did not record them)
+COMPARED_WHEN_RECORDED = frozenset({"task_sources"})
 
 
 def schema_table(schema: Sequence[Field]) -> str:
