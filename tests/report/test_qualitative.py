@@ -173,3 +173,73 @@ def test_key_frames_include_the_moment_the_error_is_measured():
     rollout = types.SimpleNamespace(times=times, states=states, goal=goal, error=states[130] - goal)
     assert outcome_time(rollout) == pytest.approx(1.3)
     assert key_frame_times(rollout, 4) == pytest.approx([0.0, 1.3, 2.667, 4.0], abs=1e-3)
+
+
+# ------------------------------------------------------------ any state and policy dimension
+
+
+def dimension_task(dim: int, policy_dim: int):
+    """A task with a `dim`-D state and a `policy_dim`-D policy (its rollouts cannot record)."""
+    from icpi.tasks import PolicySpace, Task, TaskInstance
+    from icpi.tasks.base import check_seed
+
+    class Instance(TaskInstance):
+        def __init__(self, task, seed):
+            self.task, self.seed = task, check_seed(seed)
+            self.goal = np.linspace(0.2, 0.6, dim)
+            self.tau = {"g": float(self.goal[0])}
+
+        def rollout(self, theta):
+            requested, executed, clipped = self.task.space.check(theta)
+            times = np.linspace(0.0, 1.0, 6)
+            end = np.resize(executed, dim)
+            states = np.outer(times, end)
+            error = states[-1] - self.goal
+            return Rollout(executed, requested, clipped, states, times, self.goal.copy(), error,
+                           float(np.linalg.norm(error)))  # fmt: skip
+
+    class DimTask(Task):
+        name = f"dim-{dim}"
+        goal_conditioned = False
+        space = PolicySpace(tuple(f"p{i}" for i in range(policy_dim)), ("m",) * policy_dim,
+                            np.zeros(policy_dim), np.ones(policy_dim))  # fmt: skip
+        theta_0 = np.full(policy_dim, 0.5)
+        error_bound = 2.0
+        state_dim = dim
+
+        def sample(self, seed):
+            return Instance(self, seed)
+
+    return DimTask
+
+
+@pytest.mark.parametrize(("dim", "policy_dim"), [(1, 2), (3, 1), (4, 5)])
+def test_the_figure_draws_any_state_and_policy_dimension(tmp_path, monkeypatch, dim, policy_dim):
+    from icpi.methods.base import Method, Proposal, best_so_far
+
+    class Step(Method):  # a step against the error, whatever the two dimensions
+        def propose(self, task, history, seed):
+            best = best_so_far(history)
+            return Proposal(theta=best.theta - 0.5 * np.resize(best.error, best.theta.size))
+
+    cls = dimension_task(dim, policy_dim)
+    register_task(monkeypatch, cls.name, cls)
+    plans = [TaskPlan(task=cls(), methods={"halfway": Step()})]
+    run_benchmark(plans, instances=[0], iterations=3, out=tmp_path)
+    # the default frame source: the task cannot record, so no frames and a warning
+    with pytest.warns(UserWarning, match=f"'{cls.name}' does not record its rollouts"):
+        path = qualitative_figure(tmp_path, task=cls.name, instance=0, method="halfway")
+    assert path.read_bytes()[:8] == PNG
+    path = qualitative_figure(tmp_path, task=cls.name, instance=0, method="halfway",
+                              frames=None, out=tmp_path / "no-frames.png")  # fmt: skip
+    assert path.read_bytes()[:8] == PNG
+
+
+def test_state_labels_name_every_coordinate():
+    from icpi.report.qualitative import _state_labels
+
+    cls = dimension_task(3, 1)
+    assert _state_labels(cls(), 3) == ["s_t, first coordinate [m]", "s_t, second coordinate [m]",
+                                       "s_t, third coordinate [m]"]  # fmt: skip
+    cls.state_labels = ("x", "y", "z")
+    assert _state_labels(cls(), 3) == ["x [m]", "y [m]", "z [m]"]

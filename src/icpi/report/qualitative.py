@@ -10,20 +10,26 @@ run), and drawn in one picture:
   iteration (a colour bar), the point the error is measured at (s_t = tau_g + e, the puck's
   rest position or the tip's closest approach) as a dot, the goal tau_g as a star, the best
   iteration drawn thick and named in the legend with its cost; failed iterations are listed
-  (they have no path);
+  (they have no path). A 1-D state is drawn against time (the goal a line), a state of 3 or
+  more coordinates in 3-D (the first three); the middle panel, around the goal, is the plane
+  of the offsets for a 2-D state and each coordinate of s_t - tau_g against the iteration
+  otherwise. Any policy dimension: theta is written out in full;
 * right: rendered key frames, evenly spaced in time, of the first rollout (iteration 0,
   theta_0) and of the best one.
 
 Frames come from the task's recording of a rollout (``TaskInstance.record``: the compiled
 model and full-physics states) rendered offscreen with ``icpi.tasks.render`` from the
 task's camera; without a working GL backend the figure fails with the renderer's error
-naming ``MUJOCO_GL``, unless it is asked for without frames (``--frames 0``). A real system
-(``Task.deterministic`` False) cannot be re-executed and is refused.
+naming ``MUJOCO_GL``, unless it is asked for without frames (``--frames 0``). A task whose
+instances do not record (no scene: ``TaskInstance.recordable`` False) is drawn without frames
+and a warning says so. A real system (``Task.deterministic`` False) cannot be re-executed and
+is refused. A plugin's or a module's task is found as the run's config records it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +40,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from icpi.errors import InputError
 from icpi.experiments.store import to_jsonable
@@ -208,12 +215,15 @@ def _theta_text(theta: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in np.asarray(theta, dtype=float)) + ")"
 
 
-def _state_labels(task: Any) -> tuple[str, str]:
-    """Axis names of the state plane: the task's `state_labels` when it declares them."""
+def _state_labels(task: Any, dim: int) -> list[str]:
+    """Axis names of the state coordinates: the task's `state_labels` when it declares
+    `dim` of them, else "s_t, first coordinate", ..."""
     labels, unit = task.state_labels, task.cost_unit
-    if labels is not None and len(labels) == 2:
-        return f"{labels[0]} [{unit}]", f"{labels[1]} [{unit}]"
-    return f"s_t, first coordinate [{unit}]", f"s_t, second coordinate [{unit}]"
+    if labels is not None and len(labels) == dim:
+        return [f"{label} [{unit}]" for label in labels]
+    ordinals = ("first", "second", "third")
+    return [f"s_t, {ordinals[i] if i < 3 else f'coordinate {i + 1}'}"
+            + (" coordinate" if i < 3 else "") + f" [{unit}]" for i in range(dim)]  # fmt: skip
 
 
 def draw(
@@ -225,11 +235,22 @@ def draw(
     models: Sequence[str] = (),
 ) -> Path:
     """Save the qualitative figure of `replayed` as a PNG at `path` (`frames` None: the
-    state panels alone)."""
+    state panels alone; a task whose instances cannot record is drawn without frames, with a
+    warning). The state panel depends on the state dimension k: the plane of the two
+    coordinates for k = 2, the coordinate against time for k = 1, a 3-D view of the first
+    three for k >= 3; the panel around the goal shows the offset s_t - tau_g (the plane for
+    k = 2, each coordinate against the iteration otherwise)."""
     path = Path(path)
     task, its = replayed.task, replayed.iterations
     unit = task.cost_unit
     best, first = replayed.best, replayed.first
+    if frames is _task_frames and not replayed.instance.recordable:
+        warnings.warn(
+            f"task {task.name!r} does not record its rollouts (TaskInstance.record): the "
+            "figure shows its states without rendered frames",
+            stacklevel=2,
+        )
+        frames = None
     rendered: list[tuple[str, np.ndarray, list[np.ndarray], float]] = []
     if frames is not None:
         for it in [first] if first is best else [first, best]:
@@ -241,76 +262,43 @@ def draw(
                      f"cost {it.cost:.4f} {unit}")  # fmt: skip
             rendered.append((title, np.asarray(times), list(images), outcome_time(it.rollout)))
 
+    goal = np.asarray(replayed.instance.goal, dtype=float).reshape(-1)
+    dim = goal.size
     columns = max((len(images) for _, _, images, _ in rendered), default=0)
     fig = Figure(figsize=(10.5 + 2.0 * columns, 5.2), layout="constrained")
     FigureCanvasAgg(fig)
     rows = max(len(rendered), 1)
     grid = fig.add_gridspec(rows, 2 + columns, width_ratios=[3.2, 2.4] + [1.25] * columns)
-    ax, zoom = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[:, 1])
+    ax = fig.add_subplot(grid[:, 0], projection="3d" if dim >= 3 else None)
+    zoom = fig.add_subplot(grid[:, 1])
 
     cmap = colormaps["viridis"]
     norm = Normalize(vmin=0, vmax=max(max(it.iteration for it in its), 1))
-    goal = np.asarray(replayed.instance.goal, dtype=float)
     scale, zoom_unit = (1000.0, "mm") if unit == "m" else (1.0, unit)
-    for it in its:
-        if it.rollout is None:
-            continue
-        states = np.asarray(it.rollout.states, dtype=float)
-        outcome = goal + np.asarray(it.rollout.error, dtype=float)
-        color, wide = cmap(norm(it.iteration)), it is best
-        for axis, points, end in (
-            (ax, states, outcome),
-            (zoom, (states - goal) * scale, (outcome - goal) * scale),
-        ):
-            axis.plot(
-                points[:, 0],
-                points[:, 1],
-                color=color,
-                lw=2.6 if wide else 1.0,
-                alpha=1.0 if wide else 0.75,
-                zorder=3 if wide else 2,
-            )
-            axis.plot(*end, "o", color=color, ms=7 if wide else 4, mec="k" if wide else color,
-                      zorder=4)  # fmt: skip
-    ax.plot(*goal, marker="*", color="crimson", ms=16, mec="k", ls="none", zorder=3.5, label="goal")
-    zoom.plot(0, 0, marker="*", color="crimson", ms=16, mec="k", ls="none", zorder=3.5)
-    if first.rollout is not None:
-        ax.plot(
-            *first.rollout.states[0],
-            marker="s",
-            color="0.3",
-            ms=7,
-            ls="none",
-            zorder=5,
-            label="start",
-        )
+    labels = _state_labels(task, dim)
+    panel = {1: _line_panel, 2: _plane_panel}.get(dim, _space_panel)
+    panel(ax, replayed, goal, cmap, norm, labels)
+    if dim == 2:
+        _plane_zoom(zoom, its, goal, best, cmap, norm, scale)
+        zoom.set_xlabel(f"offset from the goal [{zoom_unit}]")
+    else:
+        _offset_zoom(zoom, its, goal, best, cmap, norm, scale, labels)
+        zoom.set_xlabel("iteration")
+        zoom.xaxis.set_major_locator(MaxNLocator(integer=True))
+        zoom.set_ylabel(f"s_t - goal [{zoom_unit}]")
     ax.plot(
-        [],
-        [],
-        color=cmap(norm(best.iteration)),
-        lw=2.6,
+        [], [], color=cmap(norm(best.iteration)), lw=2.6,
         label=f"best: iteration {best.iteration}, cost {best.cost:.4f} {unit}",
-    )
+    )  # fmt: skip
     ax.plot([], [], "o", color="0.5", ms=4, ls="none", label="s_t = goal + error")
     failed = [it.iteration for it in its if it.rollout is None]
     if failed:
         ax.plot([], [], ls="none", label=f"failed (no path): {', '.join(map(str, failed))}")
-    xlabel, ylabel = _state_labels(task)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(alpha=0.3)
     ax.legend(fontsize="small", loc="best")
     model = f" ({model_label(replayed.model, models)})" if replayed.model else ""
     ax.set_title(f"{task.name}, instance {replayed.instance.seed}: {replayed.method}{model}, "
                  f"{len(its) - 1} iterations", fontsize="medium")  # fmt: skip
-
-    radius = _zoom_radius(its) * scale
-    zoom.set_xlim(-radius, radius)
-    zoom.set_ylim(-radius, radius)
-    zoom.set_aspect("equal")
     zoom.grid(alpha=0.3)
-    zoom.set_xlabel(f"offset from the goal [{zoom_unit}]")
     zoom.set_title("around the goal", fontsize="medium")
     fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=zoom, label="iteration", shrink=0.8)
 
@@ -328,6 +316,121 @@ def draw(
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     return path
+
+
+def _drawn(
+    its: Sequence[Iteration], goal: np.ndarray
+) -> Iterator[tuple[Iteration, np.ndarray, np.ndarray]]:
+    """(iteration, its states (T, k), its outcome s_t) of every iteration with a rollout."""
+    for it in its:
+        if it.rollout is not None:
+            states = np.asarray(it.rollout.states, dtype=float).reshape(len(it.rollout.states), -1)
+            yield it, states, goal + np.asarray(it.rollout.error, dtype=float).reshape(-1)
+
+
+def _style(it: Iteration, best: Iteration) -> dict[str, Any]:
+    wide = it is best
+    return {"lw": 2.6 if wide else 1.0, "alpha": 1.0 if wide else 0.75, "zorder": 3 if wide else 2}
+
+
+def _dot(it: Iteration, best: Iteration, color: Any) -> dict[str, Any]:
+    wide = it is best
+    return {"color": color, "ms": 7 if wide else 4, "mec": "k" if wide else color, "zorder": 4}
+
+
+GOAL_STYLE = {"marker": "*", "color": "crimson", "ms": 16, "mec": "k", "ls": "none"}
+
+
+def _plane_panel(ax: Any, replayed: Replayed, goal: np.ndarray, cmap: Any, norm: Any,
+                 labels: list[str]) -> None:  # fmt: skip
+    """k = 2: the state paths in the plane of the two coordinates."""
+    best = replayed.best
+    for it, states, outcome in _drawn(replayed.iterations, goal):
+        color = cmap(norm(it.iteration))
+        ax.plot(states[:, 0], states[:, 1], color=color, **_style(it, best))
+        ax.plot(*outcome, "o", **_dot(it, best, color))
+    ax.plot(*goal, zorder=3.5, label="goal", **GOAL_STYLE)
+    first = replayed.first
+    if first.rollout is not None:
+        ax.plot(*np.asarray(first.rollout.states[0], dtype=float)[:2], marker="s", color="0.3",
+                ms=7, ls="none", zorder=5, label="start")  # fmt: skip
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+
+
+def _line_panel(ax: Any, replayed: Replayed, goal: np.ndarray, cmap: Any, norm: Any,
+                labels: list[str]) -> None:  # fmt: skip
+    """k = 1: the state against time, the goal a horizontal line."""
+    best = replayed.best
+    for it, states, outcome in _drawn(replayed.iterations, goal):
+        color = cmap(norm(it.iteration))
+        times = np.asarray(it.rollout.times, dtype=float)
+        ax.plot(times, states[:, 0], color=color, **_style(it, best))
+        ax.plot(outcome_time(it.rollout), outcome[0], "o", **_dot(it, best, color))
+    ax.axhline(goal[0], color="crimson", ls="--", lw=1.2, zorder=1)
+    ax.plot([], [], color="crimson", ls="--", label=f"goal ({goal[0]:.4g})")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(labels[0])
+    ax.grid(alpha=0.3)
+
+
+def _space_panel(ax: Any, replayed: Replayed, goal: np.ndarray, cmap: Any, norm: Any,
+                 labels: list[str]) -> None:  # fmt: skip
+    """k >= 3: the state paths in 3-D (the first three coordinates)."""
+    best = replayed.best
+    for it, states, outcome in _drawn(replayed.iterations, goal):
+        color = cmap(norm(it.iteration))
+        ax.plot(states[:, 0], states[:, 1], states[:, 2], color=color, **_style(it, best))
+        ax.plot(*outcome[:3], "o", **_dot(it, best, color))
+    ax.plot(*goal[:3], label="goal", **GOAL_STYLE)
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_zlabel(labels[2])
+    ax.set_box_aspect(None, zoom=0.82)  # room for the z label beside the next panel
+    if goal.size > 3:
+        ax.text2D(0.0, 0.0, f"the first 3 of {goal.size} coordinates", transform=ax.transAxes,
+                  fontsize="small")  # fmt: skip
+
+
+def _plane_zoom(zoom: Any, its: Sequence[Iteration], goal: np.ndarray, best: Iteration,
+                cmap: Any, norm: Any, scale: float) -> None:  # fmt: skip
+    """k = 2: the paths and outcomes around the goal, in the plane."""
+    for it, states, outcome in _drawn(its, goal):
+        color = cmap(norm(it.iteration))
+        points, end = (states - goal) * scale, (outcome - goal) * scale
+        zoom.plot(points[:, 0], points[:, 1], color=color, **_style(it, best))
+        zoom.plot(*end, "o", **_dot(it, best, color))
+    zoom.plot(0, 0, zorder=3.5, **GOAL_STYLE)
+    radius = _zoom_radius(its) * scale
+    zoom.set_xlim(-radius, radius)
+    zoom.set_ylim(-radius, radius)
+    zoom.set_aspect("equal")
+
+
+def _offset_zoom(zoom: Any, its: Sequence[Iteration], goal: np.ndarray, best: Iteration,
+                 cmap: Any, norm: Any, scale: float, labels: list[str]) -> None:  # fmt: skip
+    """k != 2: each coordinate of s_t - goal against the iteration (0: on the goal)."""
+    drawn = list(_drawn(its, goal))
+    numbers = np.array([it.iteration for it, _, _ in drawn])
+    offsets = np.array([(outcome - goal) * scale for _, _, outcome in drawn])
+    markers = "osD^v<>"
+    for j in range(offsets.shape[1]):
+        name = labels[j].rsplit(" [", 1)[0]
+        zoom.plot(numbers, offsets[:, j], color="0.6", lw=0.8, zorder=1)
+        if offsets.shape[1] > 1:
+            zoom.plot([], [], color="0.4", lw=0.8, marker=markers[j % len(markers)], label=name)
+        for (it, _, _), value in zip(drawn, offsets[:, j], strict=True):
+            zoom.plot(it.iteration, value, markers[j % len(markers)],
+                      **_dot(it, best, cmap(norm(it.iteration))))  # fmt: skip
+    zoom.axhline(0.0, color="crimson", ls="--", lw=1.2, zorder=0.5)
+    radius = _zoom_radius(its) * scale
+    largest = float(np.max(np.abs(offsets))) if offsets.size else radius
+    zoom.set_ylim(-max(radius, min(largest, 10 * radius)) * 1.1,
+                  max(radius, min(largest, 10 * radius)) * 1.1)  # fmt: skip
+    if offsets.shape[1] > 1:
+        zoom.legend(fontsize="small", loc="best")
 
 
 def _zoom_radius(its: Sequence[Iteration]) -> float:
@@ -355,15 +458,21 @@ def qualitative_figure(
     """Draw the qualitative figure of one episode of a run folder; returns the PNG's path
     (default: ``qualitative-TASK-METHOD-INSTANCE.png`` in the run folder)."""
     import icpi.tasks
+    from icpi.experiments.config import task_references
+    from icpi.tasks.registry import split_reference
 
     run = load_run(results)
+    task = split_reference(task)[1]  # "MODULE:NAME" names the run's task NAME
     records, model = episode_records(run, task, instance, method, model)
-    if task not in icpi.tasks.names():
+    reference = task_references(run.config).get(task, task) if run.config else task
+    try:
+        the_task = icpi.tasks.make(reference)
+    except icpi.tasks.TaskError as exc:
         raise FigureError(
-            f"task {task!r} is not registered here, so its rollouts cannot be re-executed; "
-            f"registered tasks: {', '.join(icpi.tasks.names())}"
-        )
-    replayed = replay_episode(records, icpi.tasks.make(task), method, model)
+            f"task {task!r} of the run cannot be built here, so its rollouts cannot be "
+            f"re-executed: {exc}"
+        ) from None
+    replayed = replay_episode(records, the_task, method, model)
     target = Path(out) if out is not None else default_path(run, task, instance, method)
     return draw(
         replayed, target, frames=frames, n_frames=n_frames, models=run_models(run.records,

@@ -672,6 +672,7 @@ class RollGoalTask(Task):
     space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
+    state_labels = ("u (image right)", "v (image down)")
     version = VERSION
     cost_unit = "px"
     error_bound = float(max(IMAGE_SIZE))

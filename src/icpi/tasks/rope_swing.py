@@ -403,6 +403,7 @@ class _RopeSwingBase(Task):
     # the centre of IRP's action box ([0.5, 0.5, 0.5] in its normalised actions)
     theta_0 = 0.5 * (POLICY_SPACE.low + POLICY_SPACE.high)
     state_dim = 2
+    state_labels = ("swing plane Y", "height Z")
     #: bound on |e| per axis, m (for Gymnasium observation boxes): the tip stays within the arm's
     #: reach (~1.2 m) plus the longest rod and rope (~2 m) of the base, the goals within 2.1 m
     error_bound = 6.0

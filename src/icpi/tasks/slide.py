@@ -494,6 +494,7 @@ class _SlideBase(Task):
     space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
+    state_labels = ("table x", "table y")
     version = VERSION
     #: m: the puck ends at most the longest push plus its free slide from the fastest push on the
     #: slipperiest table (0.35 + 0.7^2 / (2 0.007 g) = 3.9 m) from its start, and every goal is

@@ -108,6 +108,7 @@ class RollRealTask(Task):
     space = POLICY_SPACE
     theta_0 = THETA_0
     state_dim = 2
+    state_labels = ("u (image right)", "v (image down)")
     version = VERSION
     cost_unit = "px"
     deterministic = False
