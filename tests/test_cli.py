@@ -392,9 +392,11 @@ def test_figure_qualitative_writes_the_png_and_refuses_missing_episodes(tmp_path
                    "--frames", "0", "--method", "halfway"), "instance 5", "0, 1")  # fmt: skip
     refused(invoke("figure", "qualitative", "run", "--task", "fake", "--instance", "0",
                    "--frames", "-1"), "--frames", ">= 0")  # fmt: skip
-    # the fake task cannot record a rollout for rendering: said, with the way out
-    refused(invoke("figure", "qualitative", "run", "--task", "fake", "--instance", "0",
-                   "--method", "halfway"), "cannot record", "--frames 0")  # fmt: skip
+    # the fake task cannot record a rollout for rendering: drawn without frames, and said
+    result = invoke("figure", "qualitative", "run", "--task", "fake", "--instance", "0",
+                    "--method", "halfway")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "'fake' does not record its rollouts" in " ".join(result.output.split())
 
 
 def test_concurrency_runs_episodes_in_threads_with_the_records_of_a_serial_run(tmp_path):

@@ -114,7 +114,11 @@ FigureFrames = Annotated[int, Opt(help="Rendered key frames of the first and bes
 Fps = Annotated[float, Opt(help="Frames per second of simulated time (real-time playback).")]
 Camera = Annotated[str | None, Opt(help="A named camera of the scene (default: the task's).")]
 # dataset build, dataset show
-BuildOut = Annotated[Path | None, Opt(help="Output .npz (default: the package's shipped path).")]
+BuildOut = Annotated[Path | None, Opt(help="Output .npz (default: TASK.npz in the user data "
+    "directory, $ICPI_DATA_DIR, where benchmarks find it; a shipped dataset is rebuilt only with "
+    "its path given here).")]
+BuildWorkers = Annotated[int, Opt(help="Training instances (hindsight: guides) at once in N worker "
+    "processes; the dataset is the same as a serial build's.")]
 TrainingInstances = Annotated[int | None, Opt(help="Training instances (default: the builder's).")]
 SamplesPerInstance = Annotated[int | None, Opt(help="Examples per instance (default: the "
     "builder's).")]
@@ -125,7 +129,8 @@ BuildJournal = Annotated[Path | None, Opt(help="hindsight: record every rollout 
 InGoalRegion = Annotated[bool | None, Opt("--in-goal-region/--any-guide", help="hindsight: keep "
     "only guides that end in the task's goal region (default: the task's choice; roll-gc does).")]
 DatasetPath = Annotated[Path | None, Arg(help="A dataset .npz file.")]
-ShowTask = Annotated[str | None, Opt("--task", "-t", help="Show the shipped dataset of TASK.")]
+ShowTask = Annotated[str | None, Opt("--task", "-t", help="Show the dataset TASK uses by default "
+    "(shipped, else the user data directory's).")]
 # improve, dataset collect
 Goal = Annotated[str | None, Opt(help="Goal, task units: U,V pixels for the roll tasks.")]
 ImproveExecutor = Annotated[str | None, Opt(help='Real tasks: "COMMAND" that executes a rollout, '
@@ -495,16 +500,17 @@ def dataset_build_command(
     builder: Builder = None,
     journal: BuildJournal = None,
     in_goal_region: InGoalRegion = None,
+    workers: BuildWorkers = 1,
 ) -> None:
     """Build and save a policy-improvement dataset (brute force, or hindsight relabelling)."""
-    from icpi.experiments import build_task_dataset, progress_bar
+    from icpi.experiments import build_stops, build_task_dataset, progress_bar
 
-    with user_errors():
+    with user_errors(), reported_stops(build_stops(journal)):
         built = build_task_dataset(
             task, progress=lambda label: progress_bar(label, console), builder=builder, out=out,
             instances=instances,
             samples_per_instance=samples_per_instance, first_seed=first_seed,
-            journal=journal, in_goal_region=in_goal_region,
+            journal=journal, in_goal_region=in_goal_region, workers=workers,
         )  # fmt: skip
         say(built.summary)
 
@@ -513,13 +519,18 @@ def dataset_build_command(
 def dataset_show_command(path: DatasetPath = None, task: ShowTask = None) -> None:
     """Summarise a dataset: task, size, training seeds, cost and label ranges."""
     import icpi.tasks
-    from icpi.data import load, shipped_path
+    from icpi.data import default_path, load, user_path
 
     with user_errors():
         if (path is None) == (task is None):
             raise fail("give either a dataset PATH or --task TASK (one of them)")
         if task is not None:
-            path = shipped_path(icpi.tasks.spec(task).name)  # refuses an unknown task by name
+            name = icpi.tasks.spec(task).name  # refuses an unknown task by name
+            path = default_path(name)
+            if path is None:
+                raise fail(f"task {name!r} has no dataset: none is shipped, none is in "
+                           f"{user_path(name)}; build one with `icpi dataset build --task "
+                           f"{task}`")  # fmt: skip
         print_table(f"dataset {path}", ("", ""), load(path).summary(), show_header=False)
 
 

@@ -10,7 +10,7 @@ import pytest
 
 import icpi.data.build
 import icpi.data.hindsight
-from icpi.data import shipped_path
+from icpi.data import shipped_path, user_path
 from icpi.errors import InputError
 from icpi.experiments import build_task_dataset, prepare_collection
 
@@ -62,7 +62,16 @@ def test_the_task_chooses_its_builder_and_unset_counts_stay_the_builders(builder
     assert progress.labels[-1] == "slide: instances" and progress.reports[-1] == (1, 2)
     assert built.path == tmp_path / "s.npz"
     assert built.summary.startswith("7 examples from 2 instances in ")
-    assert built.summary.endswith(f" s -> {tmp_path / 's.npz'}")
+    assert f" s -> {tmp_path / 's.npz'} (a benchmark of slide uses the shipped dataset unless " \
+           f"given --dataset {tmp_path / 's.npz'})" in built.summary  # fmt: skip
+
+
+def test_by_default_a_dataset_goes_to_the_user_data_directory_never_into_the_package(builders):
+    built = build_task_dataset("slide", progress=progress)
+    assert built.path == user_path("slide") != shipped_path("slide")
+    assert "ICPI_DATA_DIR" not in str(built.path) and built.path.parent.name.startswith("icpi-data")
+    built = build_task_dataset("slide", progress=progress, out=shipped_path("slide"))
+    assert built.path == shipped_path("slide") and "uses the shipped" not in built.summary
 
 
 def test_roll_gc_builds_by_hindsight_with_its_guides_kept_to_the_goal_region(builders):
@@ -71,7 +80,7 @@ def test_roll_gc_builds_by_hindsight_with_its_guides_kept_to_the_goal_region(bui
     assert (kind, task, journal) == ("hindsight", "roll-gc", None)
     assert (settings.guides, settings.alternatives) == (4, 2)
     assert settings.goal_region == ((210.0, 135.0), (400.0, 225.0))
-    assert built.path == shipped_path("roll-gc") and " 4 guides (hindsight) in " in built.summary
+    assert built.path == user_path("roll-gc") and " 4 guides (hindsight) in " in built.summary
     build_task_dataset("roll-gc", progress=progress, in_goal_region=False)
     assert builders[-1][2].goal_region is None
 
@@ -82,7 +91,7 @@ def test_roll_gc_builds_by_hindsight_with_its_guides_kept_to_the_goal_region(bui
      ({"in_goal_region": True}, "--in-goal-region / --any-guide are for the hindsight builder"),
      ({"journal": Path("j.jsonl")}, "--journal is for the hindsight builder"),
      ({"builder": "hindsight", "in_goal_region": True},
-      "task 'slide' does not declare a goal region; --in-goal-region needs one"),
+      "hindsight relabelling needs a goal-conditioned task"),
      ({"instances": 0}, "--instances must be an integer >= 1, got 0"),
      ({"first_seed": -1}, "--first-seed must be an integer >= 0, got -1")],
 )  # fmt: skip
@@ -90,6 +99,12 @@ def test_options_that_do_not_fit_the_builder_are_refused(builders, kwargs, messa
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
         build_task_dataset("slide", progress=progress, **kwargs)
     assert builders == []
+
+
+def test_a_goal_region_is_needed_to_keep_guides_to_it(builders):
+    with pytest.raises(InputError, match="'slide-gc' does not declare a goal region"):
+        build_task_dataset("slide-gc", builder="hindsight", in_goal_region=True,
+                           progress=progress)  # fmt: skip
 
 
 def test_a_collection_is_for_real_tasks_and_attaches_their_executor():
@@ -103,3 +118,54 @@ def test_a_collection_is_for_real_tasks_and_attaches_their_executor():
     with pytest.raises(InputError, match="--guides must be an integer >= 1, got 0"):
         prepare_collection("roll-gc-real", "manual", None, guides=0, alternatives=1, seed=0,
                            in_goal_region=False)  # fmt: skip
+
+
+# ------------------------------------------------------------------- in worker processes
+
+#: the example plugin's pure-Python task, named as MODULE:NAME (a worker imports the module)
+THROW = "icpi_throw.throw:throw-gc"
+
+
+@pytest.fixture
+def throw_on_path(monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "examples" / "throw"))
+
+
+def same_content(a, b) -> bool:
+    import numpy as np
+
+    arrays = zip(a.arrays().values(), b.arrays().values(), strict=True)
+    return all(np.array_equal(x, y) for x, y in arrays) and a.meta["settings"] == b.meta[
+        "settings"] and a.meta["stats"] == b.meta["stats"]  # fmt: skip
+
+
+def test_a_build_in_worker_processes_is_the_serial_build_bit_for_bit(throw_on_path, tmp_path):
+    serial = build_task_dataset(THROW, progress=progress, instances=4, samples_per_instance=3,
+                                out=tmp_path / "serial.npz")  # fmt: skip
+    parallel = build_task_dataset(THROW, progress=progress, instances=4, samples_per_instance=3,
+                                  out=tmp_path / "parallel.npz", workers=2)  # fmt: skip
+    assert " in 2 worker processes -> " in parallel.summary
+    assert progress.reports[-1] == (4, 4)
+    assert same_content(serial.dataset, parallel.dataset) and len(parallel.dataset) == 12
+
+
+def test_a_hindsight_build_in_workers_journals_every_guide_and_resumes(throw_on_path, tmp_path):
+    from icpi.data import load
+
+    kwargs = dict(builder="hindsight", instances=3, samples_per_instance=2, progress=progress)
+    serial = build_task_dataset(THROW, out=tmp_path / "serial.npz", **kwargs)
+    journal = tmp_path / "j.jsonl"
+    parallel = build_task_dataset(THROW, out=tmp_path / "p.npz", journal=journal, workers=2,
+                                  **kwargs)  # fmt: skip
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 1 + serial.dataset.meta["stats"]["executions"]  # header + executions
+    for key in ("executions", "guides_outside_goal_region", "cost"):
+        assert serial.dataset.meta["stats"][key] == parallel.dataset.meta["stats"][key]
+    import numpy as np
+
+    assert np.array_equal(serial.dataset.theta, parallel.dataset.theta)
+    again = build_task_dataset(THROW, out=tmp_path / "p.npz", journal=journal, workers=2,
+                               **kwargs)  # fmt: skip
+    assert again.dataset.meta["stats"]["reused_from_journal"] == 3 * 3  # nothing executed twice
+    assert journal.read_text().splitlines() == lines
+    assert np.array_equal(load(tmp_path / "p.npz").theta, serial.dataset.theta)

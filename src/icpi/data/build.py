@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from icpi.data.dataset import ExampleRows, ImprovementDataset
 from icpi.data.search import brute_force, on_bound, search_settings
 from icpi.errors import InputError
-from icpi.tasks.base import PolicySpace, SimulationError, Task
+from icpi.tasks.base import PolicySpace, Rollout, SimulationError, Task
 
 #: benchmark (held-out) instances use seeds below this; training instances use seeds from it
 TRAINING_SEED_START = 1_000_000
@@ -47,6 +48,101 @@ def theta_star_on_bound(theta_star: np.ndarray, space: PolicySpace) -> dict[str,
     }
 
 
+@dataclass
+class InstanceExamples:
+    """One training instance of a brute-force build: theta*, its cost, the rollouts of the
+    policies drawn near it and what the search took."""
+
+    seed: int
+    theta_star: np.ndarray
+    star_cost: float
+    rollouts: list[Rollout]
+    search_rollouts: int
+    failed_rollouts: int
+
+
+def build_instance(task: Task, seed: int, samples_per_instance: int) -> InstanceExamples:
+    """Steps 1-3 of the module docstring for the training instance `seed`; deterministic (a
+    build in worker processes, ``icpi dataset build --workers N``, runs its instances through
+    here too)."""
+    space = task.space
+    instance = task.sample(seed)
+    found = brute_force(instance)
+    theta_star = np.asarray(found.theta, dtype=float)
+    rng = np.random.default_rng([seed, 7])
+    rollouts: list[Rollout] = []
+    failed = redraws = 0
+    while len(rollouts) < samples_per_instance:
+        eta = np.exp(rng.uniform(np.log(NEAR_SCALE_MIN), np.log(NEAR_SCALE_MAX)))
+        theta = np.clip(
+            theta_star + eta * space.width * rng.standard_normal(space.dim),
+            space.low,
+            space.high,
+        )
+        try:
+            rollouts.append(instance.rollout(theta))
+        except SimulationError:
+            failed += 1
+            redraws += 1
+            if redraws > MAX_REDRAWS:
+                raise
+    return InstanceExamples(seed, theta_star, float(found.cost), rollouts, found.n_rollouts,
+                            failed)  # fmt: skip
+
+
+def check_build(n_instances: int, samples_per_instance: int, first_seed: int) -> None:
+    """Refuse counts below 1 and training seeds among the held-out ones."""
+    if n_instances < 1 or samples_per_instance < 1:
+        raise InputError(
+            f"n_instances and samples_per_instance must be >= 1, got {n_instances}, "
+            f"{samples_per_instance}"
+        )
+    if first_seed < TRAINING_SEED_START:
+        raise InputError(
+            f"training seeds must start at or above {TRAINING_SEED_START} (seeds below are "
+            f"held-out test instances), got first_seed={first_seed}"
+        )
+
+
+def assemble(
+    task: Task,
+    instances: list[InstanceExamples],
+    *,
+    samples_per_instance: int,
+    first_seed: int,
+    elapsed: float,
+) -> ImprovementDataset:
+    """The dataset of built training instances (in seed order), with the build's meta."""
+    instances = sorted(instances, key=lambda built: built.seed)
+    rows = ExampleRows()
+    for built in instances:
+        for rollout in built.rollouts:
+            rows.add(rollout, built.theta_star, built.seed)
+    star = np.asarray([built.star_cost for built in instances])
+    stars = np.asarray([built.theta_star for built in instances])
+    meta = {
+        "builder": "icpi.data.build.build_dataset",
+        "settings": {
+            "n_instances": len(instances),
+            "samples_per_instance": samples_per_instance,
+            "first_seed": first_seed,
+            "near_scale": [NEAR_SCALE_MIN, NEAR_SCALE_MAX],
+            "max_redraws": MAX_REDRAWS,
+            "search": search_settings(),
+        },
+        "stats": {
+            "theta_star_cost_m": {"max": float(star.max()), "mean": float(star.mean())},
+            "unsolved_instances": int(np.sum(star > SOLVED_TOL_M)),
+            "theta_star_on_bound": theta_star_on_bound(stars, task.space),
+            "failed_rollouts": sum(built.failed_rollouts for built in instances),
+            "search_rollouts": sum(built.search_rollouts for built in instances),
+        },
+        "build_seconds": round(elapsed, 1),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    return rows.dataset(task.name, task.version, meta)
+
+
 def build_dataset(
     task: Task,
     *,
@@ -59,73 +155,12 @@ def build_dataset(
 
     `progress(done, total)` is called after each instance. Deterministic for given arguments.
     """
-    if n_instances < 1 or samples_per_instance < 1:
-        raise InputError(
-            f"n_instances and samples_per_instance must be >= 1, got {n_instances}, "
-            f"{samples_per_instance}"
-        )
-    if first_seed < TRAINING_SEED_START:
-        raise InputError(
-            f"training seeds must start at or above {TRAINING_SEED_START} (seeds below are "
-            f"held-out test instances), got first_seed={first_seed}"
-        )
-    space = task.space
-    rows = ExampleRows()
-    star_costs: list[float] = []
-    stars: list[np.ndarray] = []
-    failed_rollouts = 0
-    search_rollouts = 0
+    check_build(n_instances, samples_per_instance, first_seed)
     started = time.perf_counter()
+    built = []
     for j in range(n_instances):
-        seed = first_seed + j
-        instance = task.sample(seed)
-        found = brute_force(instance)
-        search_rollouts += found.n_rollouts
-        star_costs.append(float(found.cost))
-        theta_star = np.asarray(found.theta, dtype=float)
-        stars.append(theta_star)
-        rng = np.random.default_rng([seed, 7])
-        kept = 0
-        redraws = 0
-        while kept < samples_per_instance:
-            eta = np.exp(rng.uniform(np.log(NEAR_SCALE_MIN), np.log(NEAR_SCALE_MAX)))
-            theta = np.clip(
-                theta_star + eta * space.width * rng.standard_normal(space.dim),
-                space.low,
-                space.high,
-            )
-            try:
-                result = instance.rollout(theta)
-            except SimulationError:
-                failed_rollouts += 1
-                redraws += 1
-                if redraws > MAX_REDRAWS:
-                    raise
-                continue
-            rows.add(result, theta_star, seed)
-            kept += 1
+        built.append(build_instance(task, first_seed + j, samples_per_instance))
         if progress is not None:
             progress(j + 1, n_instances)
-    elapsed = time.perf_counter() - started
-    star = np.asarray(star_costs)
-    meta = {
-        "builder": "icpi.data.build.build_dataset",
-        "settings": {
-            "n_instances": n_instances,
-            "samples_per_instance": samples_per_instance,
-            "first_seed": first_seed,
-            "near_scale": [NEAR_SCALE_MIN, NEAR_SCALE_MAX],
-            "max_redraws": MAX_REDRAWS,
-            "search": search_settings(),
-        },
-        "stats": {
-            "theta_star_cost_m": {"max": float(star.max()), "mean": float(star.mean())},
-            "unsolved_instances": int(np.sum(star > SOLVED_TOL_M)),
-            "theta_star_on_bound": theta_star_on_bound(np.asarray(stars), space),
-            "failed_rollouts": failed_rollouts,
-            "search_rollouts": search_rollouts,
-        },
-        "build_seconds": round(elapsed, 1),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-    return rows.dataset(task.name, task.version, meta)
+    return assemble(task, built, samples_per_instance=samples_per_instance,
+                    first_seed=first_seed, elapsed=time.perf_counter() - started)  # fmt: skip

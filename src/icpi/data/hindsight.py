@@ -43,7 +43,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -263,16 +263,6 @@ class Journal:
         self._append(entry)
         self.entries.append(json.loads(json.dumps(_jsonable(entry))))
 
-    def find(self, kind: str, guide: int, k: int | None) -> Iterator[dict[str, Any]]:
-        """Entries of one draw (all its attempts, failed ones included), in order."""
-        for entry in self.entries:
-            if (
-                entry["kind"] in (kind, f"{kind}-failed", f"{kind}-outside")
-                and entry["guide"] == guide
-                and (entry.get("alternative") == k)
-            ):
-                yield entry
-
 
 def _rollout_of(entry: Mapping[str, Any]) -> Rollout:
     times = entry.get("times")
@@ -292,6 +282,212 @@ def _rollout_of(entry: Mapping[str, Any]) -> Rollout:
 # ---------------------------------------------------------------------------------- builder
 
 
+@dataclass
+class GuideExamples:
+    """One guide of a hindsight build: its outcome (the hindsight goal), the alternatives
+    executed towards it, the journal lines its executions wrote and what they counted."""
+
+    guide: int
+    seed: int
+    theta_g: np.ndarray
+    goal: np.ndarray
+    alternatives: list[Rollout]
+    #: journal lines of the executions made now (what a worker sends back to be journaled)
+    entries: list[dict[str, Any]]
+    executed: dict[str, int]
+    failures: dict[str, int]
+    outside: dict[str, int]
+    reused: int
+
+
+def _past_of(entries: list[dict[str, Any]], kind: str, guide: int, k: int | None):
+    for entry in entries:
+        if (
+            entry["kind"] in (kind, f"{kind}-failed", f"{kind}-outside")
+            and entry["guide"] == guide
+            and (entry.get("alternative") == k)
+        ):
+            yield entry
+
+
+def check_hindsight_task(task: Task) -> None:
+    """Refuse a task the hindsight builder cannot relabel, naming what it lacks."""
+    if not task.goal_conditioned:
+        raise InputError(
+            f"hindsight relabelling needs a goal-conditioned task (its goal is the outcome of a "
+            f"guiding execution); {task.name!r} has a fixed goal: use the brute-force builder"
+        )
+    if not task.implements("instance"):
+        raise InputError(
+            f"task {task.name!r} does not implement instance(goal, seed), which hindsight "
+            "relabelling needs (each alternative runs on the instance whose goal is its "
+            "guide's outcome); `icpi tasks --check` lists what a task lacks"
+        )
+
+
+def build_guide(
+    task: Task,
+    settings: HindsightSettings,
+    guide: int,
+    *,
+    past: list[dict[str, Any]] = (),  # type: ignore[assignment]
+    write: Callable[[dict[str, Any]], None] | None = None,
+    run_guide: RunGuide | None = None,
+    run_alternative: RunAlternative | None = None,
+    on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
+    journal_name: str = "the journal",
+) -> GuideExamples:
+    """Guide `guide` with its alternatives (steps 1-3 of the module docstring), reusing the
+    executions of `past` (this guide's journal lines) and handing every new journal line to
+    `write` as it happens. Deterministic for given settings: a build in worker processes
+    (``icpi dataset build --workers N``) runs its guides through here too."""
+    default_guide, default_alternative = simulated_runs(task)
+    run_guide = run_guide or default_guide
+    run_alternative = run_alternative or default_alternative
+    past = list(past)
+    entries: list[dict[str, Any]] = []
+    failures = {"guide": 0, "alternative": 0}
+    outside = {"guide": 0, "alternative": 0}
+    executed = {"guide": 0, "alternative": 0}
+    reused = 0
+
+    def record(entry: dict[str, Any]) -> None:
+        entries.append(entry)
+        if write is not None:
+            write(entry)
+
+    def execute(
+        kind: str,
+        k: int | None,
+        draw: Callable[[int], np.ndarray],
+        run: Callable[[np.ndarray], Rollout],
+    ) -> Rollout:
+        nonlocal reused
+        found = list(_past_of(past, kind, guide, k))
+        for entry in found:
+            if entry["kind"] == kind:
+                expected = np.clip(draw(entry["attempt"]), task.space.low, task.space.high)
+                if not np.array_equal(np.asarray(entry["theta"]), expected):
+                    raise JournalError(
+                        f"{journal_name}: the {kind} ({guide}, {k}) recorded theta "
+                        f"{entry['theta']}, the settings draw {expected.tolist()}"
+                    )
+                reused += 1
+                return _rollout_of(entry)
+        failures[kind] += sum(1 for e in found if e["kind"].endswith("-failed"))
+        outside[kind] += sum(1 for e in found if e["kind"].endswith("-outside"))
+        attempt = len(found)
+        limit = settings.max_guide_draws if kind == "guide" else settings.max_redraws
+        while True:
+            if attempt > limit:
+                raise SimulationError(
+                    f"{kind} {guide}: {attempt} draws failed or fell outside the goal region "
+                    f"{settings.goal_region}; widen the region or raise the draw limit"
+                )
+            theta = draw(attempt)
+            try:
+                rollout = run(theta)
+            except SimulationError as exc:
+                failures[kind] += 1
+                record(
+                    {
+                        "kind": f"{kind}-failed",
+                        "guide": guide,
+                        "alternative": k,
+                        "attempt": attempt,
+                        "theta": theta.tolist(),
+                        "failure": f"{type(exc).__name__}: {exc}",
+                    }
+                )
+                attempt += 1
+                if attempt > limit:
+                    raise
+                continue
+            executed[kind] += 1
+            if kind == "guide" and not settings.in_region(np.asarray(rollout.states[-1])):
+                outside[kind] += 1
+                record(rollout_entry(f"{kind}-outside", guide, k, attempt, rollout))
+                if on_rollout is not None:
+                    on_rollout(f"{kind}-outside", guide, k, rollout)
+                attempt += 1
+                continue
+            record(rollout_entry(kind, guide, k, attempt, rollout))
+            if on_rollout is not None:
+                on_rollout(kind, guide, k, rollout)
+            return rollout
+
+    seed = settings.first_seed + guide
+    guide_rollout = execute(
+        "guide",
+        None,
+        lambda a: draw_guide(task, settings, guide, a),
+        lambda theta: run_guide(theta, seed),
+    )
+    theta_g = guide_rollout.theta
+    goal = np.asarray(guide_rollout.states[-1], dtype=float)
+    alternatives = [
+        execute(
+            "alternative",
+            k,
+            lambda a, k=k: draw_alternative(task, settings, theta_g, guide, k, a),
+            lambda theta: run_alternative(theta, goal, seed),
+        )
+        for k in range(settings.alternatives)
+    ]
+    return GuideExamples(guide, seed, theta_g, goal, alternatives, entries, executed, failures,
+                         outside, reused)  # fmt: skip
+
+
+def assemble_hindsight(
+    task: Task,
+    settings: HindsightSettings,
+    guides: list[GuideExamples],
+    *,
+    elapsed: float,
+    journal: Path | None = None,
+) -> ImprovementDataset:
+    """The dataset of built guides (in guide order), with the build's meta."""
+    rows = ExampleRows()
+    guides = sorted(guides, key=lambda g: g.guide)
+    for block in guides:
+        for alt in block.alternatives:
+            rows.add(alt, block.theta_g, block.seed, goal=block.goal)
+    outcomes = [g.goal for g in guides]
+    spread = np.ptp(np.array(outcomes), axis=0) if outcomes else np.zeros(task.state_dim)
+
+    def total(counter: str, kind: str) -> int:
+        return sum(getattr(g, counter)[kind] for g in guides)
+
+    costs = rows.costs
+    meta: dict[str, Any] = {
+        "builder": BUILDER,
+        "settings": settings.as_json(),
+        "stats": {
+            "executions": total("executed", "guide") + total("executed", "alternative"),
+            "guide_executions": total("executed", "guide"),
+            "reused_from_journal": sum(g.reused for g in guides),
+            "failed_guide_rollouts": total("failures", "guide"),
+            "failed_alternative_rollouts": total("failures", "alternative"),
+            "guides_outside_goal_region": total("outside", "guide"),
+            "cost_unit": str(task.cost_unit),
+            "cost": {"median": float(np.median(costs)), "max": float(costs.max())},
+            "goal_spread": [float(v) for v in spread],
+        },
+        "build_seconds": round(elapsed, 1),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    if journal is not None:
+        meta["settings"]["journal"] = Path(journal).name
+    return rows.dataset(task.name, str(task.version), meta)
+
+
+def open_journal(task: Task, settings: HindsightSettings, path: str | Path) -> Journal:
+    """The journal of a build of `task` with `settings` at `path` (new, or resumed)."""
+    return Journal(
+        path, {"task": task.name, "task_version": str(task.version), "settings": settings.as_json()}
+    )
+
+
 def build_hindsight(
     task: Task,
     settings: HindsightSettings = HindsightSettings(),
@@ -308,137 +504,22 @@ def build_hindsight(
     kind, guide, alternative, rollout)` after each execution ("guide" or "alternative"), e.g.
     to print it live. See the module docstring for the procedure and the journal.
     """
-    if not task.goal_conditioned:
-        raise InputError(
-            f"hindsight relabelling needs a goal-conditioned task (its goal is the outcome of a "
-            f"guiding execution); {task.name!r} has a fixed goal: use the brute-force builder"
-        )
-    default_guide, default_alternative = simulated_runs(task)
-    run_guide = run_guide or default_guide
-    run_alternative = run_alternative or default_alternative
-    book = (
-        Journal(
-            journal,
-            {"task": task.name, "task_version": str(task.version), "settings": settings.as_json()},
-        )
-        if journal is not None
-        else None
-    )
+    check_hindsight_task(task)
+    book = open_journal(task, settings, journal) if journal is not None else None
     started = time.perf_counter()
-    rows = ExampleRows()
-    failures = {"guide": 0, "alternative": 0}
-    outside = {"guide": 0, "alternative": 0}
-    executed = {"guide": 0, "alternative": 0}
-    reused = 0
-
-    def execute(
-        kind: str,
-        guide: int,
-        k: int | None,
-        draw: Callable[[int], np.ndarray],
-        run: Callable[[np.ndarray], Rollout],
-    ) -> Rollout:
-        nonlocal reused
-        past = list(book.find(kind, guide, k)) if book is not None else []
-        for entry in past:
-            if entry["kind"] == kind:
-                expected = np.clip(draw(entry["attempt"]), task.space.low, task.space.high)
-                if not np.array_equal(np.asarray(entry["theta"]), expected):
-                    raise JournalError(
-                        f"journal {book.path}: the {kind} ({guide}, {k}) recorded theta "
-                        f"{entry['theta']}, the settings draw {expected.tolist()}"
-                    )
-                reused += 1
-                return _rollout_of(entry)
-        failures[kind] += sum(1 for e in past if e["kind"].endswith("-failed"))
-        outside[kind] += sum(1 for e in past if e["kind"].endswith("-outside"))
-        attempt = len(past)
-        limit = settings.max_guide_draws if kind == "guide" else settings.max_redraws
-        while True:
-            if attempt > limit:
-                raise SimulationError(
-                    f"{kind} {guide}: {attempt} draws failed or fell outside the goal region "
-                    f"{settings.goal_region}; widen the region or raise the draw limit"
-                )
-            theta = draw(attempt)
-            try:
-                rollout = run(theta)
-            except SimulationError as exc:
-                failures[kind] += 1
-                if book is not None:
-                    book.write(
-                        {
-                            "kind": f"{kind}-failed",
-                            "guide": guide,
-                            "alternative": k,
-                            "attempt": attempt,
-                            "theta": theta.tolist(),
-                            "failure": f"{type(exc).__name__}: {exc}",
-                        }
-                    )
-                attempt += 1
-                if attempt > limit:
-                    raise
-                continue
-            executed[kind] += 1
-            if kind == "guide" and not settings.in_region(np.asarray(rollout.states[-1])):
-                outside[kind] += 1
-                if book is not None:
-                    book.write(rollout_entry(f"{kind}-outside", guide, k, attempt, rollout))
-                if on_rollout is not None:
-                    on_rollout(f"{kind}-outside", guide, k, rollout)
-                attempt += 1
-                continue
-            if book is not None:
-                book.write(rollout_entry(kind, guide, k, attempt, rollout))
-            if on_rollout is not None:
-                on_rollout(kind, guide, k, rollout)
-            return rollout
-
-    outcomes = []
+    guides = []
     for g in range(settings.guides):
-        seed = settings.first_seed + g
-        guide = execute(
-            "guide",
-            g,
-            None,
-            lambda a, g=g: draw_guide(task, settings, g, a),
-            lambda theta, seed=seed: run_guide(theta, seed),
-        )
-        theta_g = guide.theta
-        goal = np.asarray(guide.states[-1], dtype=float)
-        outcomes.append(goal)
-        for k in range(settings.alternatives):
-            alt = execute(
-                "alternative",
-                g,
-                k,
-                lambda a, g=g, k=k, t=theta_g: draw_alternative(task, settings, t, g, k, a),
-                lambda theta, goal=goal, seed=seed: run_alternative(theta, goal, seed),
+        past = [e for e in book.entries if e.get("guide") == g] if book is not None else []
+        guides.append(
+            build_guide(
+                task, settings, g, past=past, write=book.write if book is not None else None,
+                run_guide=run_guide, run_alternative=run_alternative, on_rollout=on_rollout,
+                journal_name=f"journal {book.path}" if book is not None else "the journal",
             )
-            rows.add(alt, theta_g, seed, goal=goal)
+        )  # fmt: skip
         if progress is not None:
             progress(g + 1, settings.guides)
     elapsed = time.perf_counter() - started
-    spread = np.ptp(np.array(outcomes), axis=0) if outcomes else np.zeros(task.state_dim)
-    costs = rows.costs
-    meta: dict[str, Any] = {
-        "builder": BUILDER,
-        "settings": settings.as_json(),
-        "stats": {
-            "executions": executed["guide"] + executed["alternative"],
-            "guide_executions": executed["guide"],
-            "reused_from_journal": reused,
-            "failed_guide_rollouts": failures["guide"],
-            "failed_alternative_rollouts": failures["alternative"],
-            "guides_outside_goal_region": outside["guide"],
-            "cost_unit": str(task.cost_unit),
-            "cost": {"median": float(np.median(costs)), "max": float(costs.max())},
-            "goal_spread": [float(v) for v in spread],
-        },
-        "build_seconds": round(elapsed, 1),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-    if book is not None:
-        meta["settings"]["journal"] = book.path.name
-    return rows.dataset(task.name, str(task.version), meta)
+    return assemble_hindsight(
+        task, settings, guides, elapsed=elapsed, journal=book.path if book is not None else None
+    )

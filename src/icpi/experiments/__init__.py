@@ -64,6 +64,7 @@ from icpi.experiments.stops import (
     StopNotice,
     Stopped,
     benchmark_stops,
+    build_stops,
     collection_stops,
     episode_stops,
 )
@@ -94,6 +95,7 @@ __all__ = [
     "attach_executors",
     "benchmark_stops",
     "build_plans",
+    "build_stops",
     "build_task_dataset",
     "check_count",
     "check_request",

@@ -3,8 +3,14 @@
 `build_task_dataset` chooses the builder -- brute force (:mod:`icpi.data.build`: theta*
 searched on each training instance) or hindsight relabelling (:mod:`icpi.data.hindsight`,
 paper Sec. 4.4) -- from the task's declaration (`Task.dataset_builder`) unless told, checks
-that the options given fit it, builds, saves and returns the saved file with a one-line
-summary. `goal_region` is the box a task's guides may be kept to (``--in-goal-region``);
+that the options given fit it, builds, saves (by default in the user data directory,
+`icpi.data.user_path`) and returns the saved file with a one-line summary. With ``workers``
+> 1 the training instances (brute force) or guides (hindsight) run in worker processes
+through the benchmark's pools (:mod:`icpi.experiments.pools`), each worker building the task
+from its reference (a plugin's or a module's task too); the dataset is the one a serial
+build gives, bit for bit (each instance or guide draws from its own seeded generator), and
+the journal of a hindsight build is written by this process as each guide comes back.
+`goal_region` is the box a task's guides may be kept to (``--in-goal-region``);
 `prepare_collection` and `collection_printer` are for gathering a dataset on a real system
 (``icpi dataset collect``).
 """
@@ -16,11 +22,13 @@ from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from icpi.data import build as brute_force
 from icpi.data import hindsight
-from icpi.data.dataset import ImprovementDataset, shipped_path
+from icpi.data.dataset import ImprovementDataset, shipped_path, user_path
 from icpi.errors import InputError
+from icpi.experiments.pools import Job, Pending, ProcessPool, drive
 from icpi.experiments.settings import attach_executors, check_count
 from icpi.tasks.base import Rollout, Task
 
@@ -49,6 +57,63 @@ def goal_region(task: Task) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return task.goal_region
 
 
+@dataclass(frozen=True)
+class TaskFactory:
+    """Builds the task of a reference (a name or "MODULE:NAME") in a worker process."""
+
+    reference: str
+
+    def __call__(self) -> Task:
+        import icpi.tasks
+
+        return icpi.tasks.make(self.reference)
+
+
+@dataclass(frozen=True)
+class InstanceJob(Job):
+    """One training instance of a brute-force build, run in a worker."""
+
+    seed: int
+    samples_per_instance: int
+
+    def run(self, context: Any, **_: Any) -> Any:
+        yield brute_force.build_instance(context, self.seed, self.samples_per_instance)
+
+    def describe(self) -> str:
+        return f"training instance {self.seed}"
+
+
+@dataclass(frozen=True)
+class GuideJob(Job):
+    """One guide of a hindsight build (with its journal lines so far), run in a worker."""
+
+    settings: hindsight.HindsightSettings
+    guide: int
+    past: tuple[dict[str, Any], ...] = ()
+
+    def run(self, context: Any, **_: Any) -> Any:
+        yield hindsight.build_guide(context, self.settings, self.guide, past=list(self.past))
+
+    def describe(self) -> str:
+        return f"hindsight guide {self.guide}"
+
+
+def _in_pool(
+    task: Task, reference: str, jobs: list[Job], workers: int, report: Callable[[Any], None]
+) -> list[Any]:
+    """Run `jobs` in `workers` worker processes; `report(record)` as each comes back."""
+    done: list[Any] = []
+
+    def received(_: Pending, record: Any) -> Any:
+        done.append(record)
+        report(record)
+        return record
+
+    drive(ProcessPool(workers), task, TaskFactory(reference), [Pending(j) for j in jobs],
+          received)  # fmt: skip
+    return done
+
+
 def build_task_dataset(
     task_name: str,
     *,
@@ -60,20 +125,24 @@ def build_task_dataset(
     first_seed: int | None = None,
     journal: Path | None = None,
     in_goal_region: bool | None = None,
+    workers: int = 1,
 ) -> BuiltDataset:
-    """Build the dataset of task `task_name` and save it at `out` (default: the package's
-    shipped path).
+    """Build the dataset of task `task_name` (a name or "MODULE:NAME") and save it at `out`
+    (default: the user data directory, `icpi.data.user_path`; never the package's shipped
+    path unless it is given).
 
     `builder` defaults to the task's (`Task.dataset_builder`); for hindsight, `instances` are
     the guides and `samples_per_instance` the alternatives of each, `journal` records every
     rollout (resumable) and `in_goal_region` (default: `Task.hindsight_in_goal_region`) keeps
-    the guides to the task's goal region. Unset counts are the builder's defaults.
+    the guides to the task's goal region. Unset counts are the builder's defaults. `workers`
+    > 1 runs the instances or guides in that many worker processes.
     """
     import icpi.tasks
 
     check_count("--instances", instances, 1)
     check_count("--samples-per-instance", samples_per_instance, 1)
     check_count("--first-seed", first_seed, 0)
+    check_count("--workers", workers, 1)
     task = icpi.tasks.make(task_name)
     chosen = builder or task.dataset_builder
     if chosen not in BUILDERS:
@@ -84,9 +153,10 @@ def build_task_dataset(
         raise InputError("--in-goal-region / --any-guide are for the hindsight builder")
     if journal is not None and chosen != "hindsight":
         raise InputError("--journal is for the hindsight builder (--builder hindsight)")
-    path = out if out is not None else shipped_path(task.name)
+    path = out if out is not None else user_path(task.name)
     counts = {"first_seed": first_seed}
     if chosen == "hindsight":
+        hindsight.check_hindsight_task(task)
         region = goal_region(task) if in_goal_region else None
         counts.update(guides=instances, alternatives=samples_per_instance)
         settings = hindsight.HindsightSettings(
@@ -94,21 +164,73 @@ def build_task_dataset(
         )
         started = time.perf_counter()
         with progress(f"{task.name}: guides") as report:
-            built = hindsight.build_hindsight(task, settings, journal=journal, progress=report)
-        saved = built.save(path)
+            if workers == 1:
+                built = hindsight.build_hindsight(task, settings, journal=journal,
+                                                  progress=report)  # fmt: skip
+            else:
+                built = _hindsight_in_pool(task, task_name, settings, journal, workers, report)
         what = f"{settings.guides} guides (hindsight)"
     else:
         counts.update(n_instances=instances, samples_per_instance=samples_per_instance)
         kwargs = {k: v for k, v in counts.items() if v is not None}
         started = time.perf_counter()
         with progress(f"{task.name}: instances") as report:
-            # looked up now, so that a replaced builder (a test's) is the one used
-            built = brute_force.build_dataset(task, progress=report, **kwargs)
-        saved = built.save(path)
+            if workers == 1:
+                # looked up now, so that a replaced builder (a test's) is the one used
+                built = brute_force.build_dataset(task, progress=report, **kwargs)
+            else:
+                built = _brute_force_in_pool(task, task_name, kwargs, workers, report)
         what = f"{len(built.training_seeds)} instances"
+    saved = built.save(path)
     seconds = time.perf_counter() - started
-    summary = f"{len(built)} examples from {what} in {seconds:.1f} s -> {saved}"
+    how = f" in {workers} worker processes" if workers > 1 else ""
+    summary = f"{len(built)} examples from {what} in {seconds:.1f} s{how} -> {saved}"
+    shipped = shipped_path(task.name)
+    if shipped.is_file() and Path(saved).resolve() != shipped.resolve():
+        summary += (
+            f" (a benchmark of {task.name} uses the shipped dataset unless given --dataset {saved})"
+        )
     return BuiltDataset(built, Path(saved), summary)
+
+
+def _brute_force_in_pool(
+    task: Task, reference: str, kwargs: dict[str, Any], workers: int,
+    report: Callable[[int, int], None],
+) -> ImprovementDataset:  # fmt: skip
+    n = kwargs.get("n_instances", 30)
+    samples = kwargs.get("samples_per_instance", 10)
+    first = kwargs.get("first_seed", brute_force.TRAINING_SEED_START)
+    brute_force.check_build(n, samples, first)
+    jobs: list[Job] = [InstanceJob(first + j, samples) for j in range(n)]
+    started = time.perf_counter()
+    count = iter(range(1, n + 1))
+    done = _in_pool(task, reference, jobs, workers, lambda _: report(next(count), n))
+    return brute_force.assemble(task, done, samples_per_instance=samples, first_seed=first,
+                                elapsed=time.perf_counter() - started)  # fmt: skip
+
+
+def _hindsight_in_pool(
+    task: Task, reference: str, settings: hindsight.HindsightSettings, journal: Path | None,
+    workers: int, report: Callable[[int, int], None],
+) -> ImprovementDataset:  # fmt: skip
+    book = hindsight.open_journal(task, settings, journal) if journal is not None else None
+    entries = book.entries if book is not None else []
+    jobs: list[Job] = [
+        GuideJob(settings, g, tuple(e for e in entries if e.get("guide") == g))
+        for g in range(settings.guides)
+    ]
+    started = time.perf_counter()
+    count = iter(range(1, settings.guides + 1))
+
+    def journaled(block: hindsight.GuideExamples) -> None:
+        if book is not None:
+            for entry in block.entries:
+                book.write(entry)
+        report(next(count), settings.guides)
+
+    done = _in_pool(task, reference, jobs, workers, journaled)
+    return hindsight.assemble_hindsight(task, settings, done, elapsed=time.perf_counter()
+                                        - started, journal=journal)  # fmt: skip
 
 
 def prepare_collection(

@@ -36,6 +36,12 @@ class FixedGoalTask(Task):
                 f"task {task.name!r} has a fixed goal of its own; --goal is for "
                 "goal-conditioned tasks"
             )
+        if not task.implements("instance"):
+            raise RunnerError(
+                f"task {task.name!r} does not implement instance(goal, seed), which --goal "
+                "needs (an instance for the goal given); `icpi tasks --check` lists what a "
+                "task lacks"
+            )
         self.inner = task
         self.goal = np.asarray(task.instance(goal, seed=0).goal, dtype=float)
 
@@ -67,6 +73,9 @@ class FixedGoalTask(Task):
 
     def attach(self, spec: str, *, timeout_s: float | None = None) -> Any:
         return self.inner.attach(spec, timeout_s=timeout_s)
+
+    def implements(self, member: str) -> bool:
+        return self.inner.implements(member)
 
 
 def parse_goal(text: str) -> np.ndarray:

@@ -38,6 +38,7 @@ spec and is built again in the worker).
 from __future__ import annotations
 
 import contextlib
+import itertools
 import multiprocessing
 import os
 import pickle
@@ -50,7 +51,7 @@ import uuid
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from icpi.experiments.episodes import RunningEpisode
@@ -67,8 +68,30 @@ class WorkerLostWarning(UserWarning):
     """A worker died while running an episode; the episode is run again from its records."""
 
 
+class Job(ABC):
+    """A unit of work a pool runs: `run` yields its records (picklable dicts or objects) as
+    they are done, given what the pool's source built in the process it runs in (a
+    benchmark's plans; a dataset build's task)."""
+
+    @abstractmethod
+    def run(
+        self, context: Any, *, simulation_lock: Any = None, stop: threading.Event | None = None
+    ) -> Iterator[Any]:
+        """The records of this job; `simulation_lock` is held around every rollout and `stop`
+        ends the job between records (threads)."""
+
+    def resumed(self, received: Sequence[Any]) -> Job:
+        """The job to run again after its worker died, `received` records in (default: all
+        of it again)."""
+        return self
+
+    @abstractmethod
+    def describe(self) -> str:
+        """What the job is, for messages."""
+
+
 @dataclass(frozen=True)
-class EpisodeJob:
+class EpisodeJob(Job):
     """One episode to run: which, for how many iterations, and its records so far."""
 
     task: str
@@ -85,6 +108,15 @@ class EpisodeJob:
     def describe(self) -> str:
         model = f", model {self.model!r}" if self.model is not None else ""
         return f"task {self.task!r}, method {self.method!r}{model}, instance {self.seed}"
+
+    def run(
+        self, context: Any, *, simulation_lock: Any = None, stop: threading.Event | None = None
+    ) -> Iterator[dict[str, Any]]:
+        return episode_records(context, self, simulation_lock=simulation_lock, stop=stop)
+
+    def resumed(self, received: Sequence[Any]) -> EpisodeJob:
+        """The episode with the iterations received so far: replayed like a resume."""
+        return replace(self, records=(*self.records, *received))
 
 
 def episode_records(
@@ -197,7 +229,7 @@ class Pool(ABC):
         """Get ready: `plans` are built in this process, `source` rebuilds them elsewhere."""
 
     @abstractmethod
-    def submit(self, job_id: int, job: EpisodeJob) -> None:
+    def submit(self, job_id: int, job: Job) -> None:
         """Start `job` (at most `slots` jobs are running at once)."""
 
     @abstractmethod
@@ -224,18 +256,18 @@ class SerialPool(Pool):
 
     def __init__(self) -> None:
         self._plans: Sequence[TaskPlan] = ()
-        self._jobs: list[tuple[int, EpisodeJob]] = []
+        self._jobs: list[tuple[int, Job]] = []
 
     def start(self, plans: Sequence[TaskPlan], source: PlanSource) -> None:
         self._plans = plans
 
-    def submit(self, job_id: int, job: EpisodeJob) -> None:
+    def submit(self, job_id: int, job: Job) -> None:
         self._jobs.append((job_id, job))
 
     def events(self, timeout: float) -> Iterator[Event]:
         while self._jobs:
             job_id, job = self._jobs.pop(0)
-            for record in episode_records(self._plans, job):
+            for record in job.run(self._plans):
                 yield Record(job_id, record)
             yield Done(job_id)
 
@@ -259,7 +291,7 @@ class ThreadPool(Pool):
             raise RunnerError(f"concurrency must be an integer >= 1, got {threads!r}")
         self.slots = threads
         self._events: queue.Queue[Event] = queue.Queue()
-        self._jobs: queue.Queue[tuple[int, EpisodeJob] | None] = queue.Queue()
+        self._jobs: queue.Queue[tuple[int, Job] | None] = queue.Queue()
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._threads: list[threading.Thread] = []
@@ -279,15 +311,13 @@ class ThreadPool(Pool):
                 return
             job_id, job = item
             try:
-                for record in episode_records(
-                    self._plans, job, simulation_lock=self._lock, stop=self._stop
-                ):
+                for record in job.run(self._plans, simulation_lock=self._lock, stop=self._stop):
                     self._events.put(Record(job_id, record))
                 self._events.put(Done(job_id))
             except BaseException as exc:  # reported to the main thread, which re-raises it
                 self._events.put(Failed(job_id, exc))
 
-    def submit(self, job_id: int, job: EpisodeJob) -> None:
+    def submit(self, job_id: int, job: Job) -> None:
         self._jobs.put((job_id, job))
 
     def events(self, timeout: float) -> Iterator[Event]:
@@ -338,7 +368,7 @@ def _process_main(conn: Any, source: PlanSource) -> None:
             return
         job_id, job = item
         try:
-            for record in episode_records(plans, job):
+            for record in job.run(plans):
                 conn.send(("record", job_id, record))
             conn.send(("done", job_id))
         except BaseException as exc:
@@ -370,7 +400,7 @@ class ProcessPool(Pool):
         self._context = multiprocessing.get_context("spawn")
         self._source: PlanSource | None = None
         self._workers: list[_Worker] = []
-        self._waiting: list[tuple[int, EpisodeJob]] = []
+        self._waiting: list[tuple[int, Job]] = []
         self._pending: list[Event] = []
 
     def start(self, plans: Sequence[TaskPlan], source: PlanSource) -> None:
@@ -387,7 +417,7 @@ class ProcessPool(Pool):
         child.close()
         return _Worker(process=process, conn=parent)
 
-    def submit(self, job_id: int, job: EpisodeJob) -> None:
+    def submit(self, job_id: int, job: Job) -> None:
         self._waiting.append((job_id, job))
         self._assign()
 
@@ -504,13 +534,13 @@ class ProcessPool(Pool):
 _RAY_PLANS: dict[str, Sequence[TaskPlan]] = {}
 
 
-def _ray_episode(token: str, source: PlanSource, job: EpisodeJob) -> Iterator[tuple]:
+def _ray_episode(token: str, source: PlanSource, job: Job) -> Iterator[tuple]:
     """The body of the Ray task: records of one episode, or the error that stopped it."""
     try:
         if token not in _RAY_PLANS:
             _RAY_PLANS.clear()  # one run's plans at a time per worker process
             _RAY_PLANS[token] = source()
-        for record in episode_records(_RAY_PLANS[token], job):
+        for record in job.run(_RAY_PLANS[token]):
             yield ("record", record)
     except Exception as exc:
         yield ("failed", *_portable(exc))
@@ -582,7 +612,7 @@ class RayPool(Pool):
         self._remote = ray.remote(num_returns="streaming", max_retries=0)(_ray_episode)
         self._source_ref = ray.put(source)
 
-    def submit(self, job_id: int, job: EpisodeJob) -> None:
+    def submit(self, job_id: int, job: Job) -> None:
         generator = self._remote.remote(self._token, self._source_ref, job)
         self._running[generator] = job_id
 
@@ -640,13 +670,82 @@ class RayPool(Pool):
         return f"Ray tasks on {where}, {self.slots} at once"
 
 
-def warn_lost(job: EpisodeJob, reason: str, losses: int) -> None:
+def warn_lost(job: Job, reason: str, losses: int) -> None:
+    again = (
+        f"the episode runs again from its {len(job.records)} recorded iterations"
+        if isinstance(job, EpisodeJob)
+        else "it runs again"
+    )
     warnings.warn(
-        f"{reason} while running {job.describe()}; the episode runs again from its "
-        f"{len(job.records)} recorded iterations (loss {losses} of at most {MAX_LOSSES})",
+        f"{reason} while running {job.describe()}; {again} (loss {losses} of at most {MAX_LOSSES})",
         WorkerLostWarning,
         stacklevel=3,
     )
+
+
+#: seconds a pool waits for news before the driver checks on its workers again
+POLL_S = 0.5
+
+
+@dataclass
+class Pending:
+    """A job to run, the records received for it and how often it lost its worker."""
+
+    job: Job
+    received: list[Any] = field(default_factory=list)
+    losses: int = 0
+
+    def resumable(self) -> Job:
+        return self.job.resumed(self.received)
+
+
+def drive(
+    pool: Pool,
+    context: Any,
+    source: PlanSource,
+    pending: list[Pending],
+    on_record: Callable[[Pending, Any], Any],
+) -> None:
+    """Run every pending job on `pool` until all are done, keeping its slots busy.
+
+    `context` is what the jobs run on in this process (the plans; a task), `source` builds it
+    in a worker. `on_record(pending, record)` is called in this process for every record, in
+    the order each job produced them; what it returns is kept as received (a lost job runs
+    again from `Pending.resumable`). A job that loses its worker `MAX_LOSSES` times stops
+    the run; an exception in a job is raised here, with the worker's traceback as its cause;
+    anything raised stops every worker.
+    """
+    ids = itertools.count()
+    running: dict[int, Pending] = {}
+    pool.start(context, source)
+    try:
+        while pending or running:
+            while pending and len(running) < pool.slots:
+                job_id = next(ids)
+                running[job_id] = pending.pop(0)
+                pool.submit(job_id, running[job_id].resumable())
+            for event in pool.events(POLL_S):
+                if isinstance(event, Record):
+                    item = running[event.job_id]
+                    item.received.append(on_record(item, event.record))
+                elif isinstance(event, Done):
+                    running.pop(event.job_id)
+                elif isinstance(event, Lost):
+                    lost = running.pop(event.job_id)
+                    lost.losses += 1
+                    if lost.losses >= MAX_LOSSES:
+                        raise RunnerError(
+                            f"{lost.job.describe()} lost its worker {lost.losses} times (last: "
+                            f"{event.reason}); stopping the run; what was done is kept"
+                        )
+                    warn_lost(lost.resumable(), event.reason, lost.losses)
+                    pending.insert(0, lost)
+                elif isinstance(event, Failed):
+                    raise event.error
+    except BaseException:
+        pool.stop()
+        raise
+    pool.close()
 
 
 def pool_for(*, workers: int = 1, concurrency: int = 1, ray: str | None = None) -> Pool:

@@ -17,32 +17,16 @@ episode is replayed from its records and continues with the next iteration.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from icpi.experiments.config import make_config, prepare_folder
 from icpi.experiments.episodes import episode_finished
 from icpi.experiments.plans import RunnerError, TaskPlan, check_request
-from icpi.experiments.pools import (
-    MAX_LOSSES,
-    Done,
-    EpisodeJob,
-    Failed,
-    Lost,
-    Pool,
-    Record,
-    SerialPool,
-    plan_source,
-    warn_lost,
-)
+from icpi.experiments.pools import EpisodeJob, Pending, Pool, SerialPool, drive, plan_source
 from icpi.experiments.progress import BenchmarkProgress
 from icpi.experiments.store import RESULTS_FILE, ResultWriter, StoreError, group_episodes
-
-#: seconds a pool waits for news before the loop checks on its workers again
-POLL_S = 0.5
 
 
 def run_benchmark(
@@ -88,8 +72,15 @@ def run_benchmark(
             )
         if progress is not None:
             progress.start(built, instances, iterations, existing)
-        pending = [_Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
-        _drive(pool, built, source, pending, writer, progress)
+        pending = [Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
+
+        def record(_: Pending, record: dict[str, Any]) -> dict[str, Any]:
+            written = writer.write(record)
+            if progress is not None:
+                progress.update(record)
+            return written
+
+        drive(pool, built, source, pending, record)
     return folder / RESULTS_FILE
 
 
@@ -113,58 +104,3 @@ def _jobs(
         for seed in instances
         for name, model in plan.methods
     ]
-
-
-@dataclass
-class _Pending:
-    """An episode to run, the records received for it and how often it lost its worker."""
-
-    job: EpisodeJob
-    received: list[dict[str, Any]] = field(default_factory=list)
-    losses: int = 0
-
-    def resumable(self) -> EpisodeJob:
-        return replace(self.job, records=(*self.job.records, *self.received))
-
-
-def _drive(
-    pool: Pool,
-    plans: Sequence[TaskPlan],
-    source: Callable[[], Sequence[TaskPlan]],
-    pending: list[_Pending],
-    writer: ResultWriter,
-    progress: BenchmarkProgress | None,
-) -> None:
-    """Keep the pool's slots busy, write every record it sends, until all are done."""
-    ids = itertools.count()
-    running: dict[int, _Pending] = {}
-    pool.start(plans, source)
-    try:
-        while pending or running:
-            while pending and len(running) < pool.slots:
-                job_id = next(ids)
-                running[job_id] = pending.pop(0)
-                pool.submit(job_id, running[job_id].resumable())
-            for event in pool.events(POLL_S):
-                if isinstance(event, Record):
-                    running[event.job_id].received.append(writer.write(event.record))
-                    if progress is not None:
-                        progress.update(event.record)
-                elif isinstance(event, Done):
-                    running.pop(event.job_id)
-                elif isinstance(event, Lost):
-                    lost = running.pop(event.job_id)
-                    lost.losses += 1
-                    if lost.losses >= MAX_LOSSES:
-                        raise RunnerError(
-                            f"{lost.job.describe()} lost its worker {lost.losses} times (last: "
-                            f"{event.reason}); stopping the run; what was done is kept"
-                        )
-                    warn_lost(lost.resumable(), event.reason, lost.losses)
-                    pending.insert(0, lost)
-                elif isinstance(event, Failed):
-                    raise event.error
-    except BaseException:
-        pool.stop()
-        raise
-    pool.close()

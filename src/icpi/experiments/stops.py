@@ -109,3 +109,22 @@ def collection_stops(journal: Path) -> StopNotice:
         what="collection",
         errors=(ExecutorError,),
     )
+
+
+def build_stops(journal: Path | None) -> StopNotice:
+    """The stop messages of ``icpi dataset build``: with a journal (hindsight), every rollout
+    so far is kept and the same command resumes; without one, nothing is kept. Its errors are
+    reported as every command's are (not as a run's)."""
+    if journal is None:
+        return StopNotice(
+            kept="no dataset was written (a hindsight build keeps its rollouts with --journal)",
+            resume="rerun the command to build it",
+            what="the build",
+            errors=(),
+        )
+    return StopNotice(
+        kept=f"every rollout so far is in {journal}",
+        resume="rerun the same command to resume",
+        what="the build",
+        errors=(),
+    )

@@ -308,6 +308,13 @@ class Task(ABC):
             f"task {self.name!r} has no In-Weights description (Task.describe is not implemented)"
         )
 
+    def implements(self, member: str) -> bool:
+        """Whether the task implements the optional method `member` ("instance",
+        "describe", "attach") instead of inheriting the refusal declared here."""
+        if member not in ("instance", "describe", "attach"):
+            raise TaskError(f"{member!r} is not an optional method of the task interface")
+        return getattr(type(self), member) is not getattr(Task, member)
+
     def attach(self, spec: str, *, timeout_s: float | None = None) -> Any:
         """Attach the executor named by `spec` ("manual" or a command line, ``--executor``) that
         runs this real system's rollouts (`deterministic` False); returns it. A simulated task
