@@ -61,15 +61,20 @@ class PluginSite:
             monkeypatch.syspath_prepend(str(path))
 
 
-def throw_site(root: Path) -> PluginSite:
-    """examples/throw as installed: its distribution ``icpi-throw`` with the entry points of
-    its pyproject.toml, its package imported from the examples folder."""
+def example_site(root: Path, example: str) -> PluginSite:
+    """examples/`example` as installed: its distribution with the entry points of its
+    pyproject.toml, its package imported from the examples folder."""
     import tomllib
 
-    project = tomllib.loads((EXAMPLES / "throw" / "pyproject.toml").read_text())["project"]
+    project = tomllib.loads((EXAMPLES / example / "pyproject.toml").read_text())["project"]
     site = PluginSite(root).add(project["name"], project["version"], project["entry-points"])
-    site.paths.append(EXAMPLES / "throw")
+    site.paths.append(EXAMPLES / example)
     return site
+
+
+def throw_site(root: Path) -> PluginSite:
+    """examples/throw as installed (`example_site`)."""
+    return example_site(root, "throw")
 
 
 def icpi_command() -> list[str]:

@@ -61,13 +61,14 @@ def clear_warnings(data: mujoco.MjData) -> None:
         data.warning[i].number = 0
 
 
-def load_scene(filename: str) -> mujoco.MjSpec:
-    """The packaged scene `filename` (an MJCF file beside the task modules) as an MjSpec.
+def load_scene(filename: str, package: str = "icpi.tasks") -> mujoco.MjSpec:
+    """The packaged scene `filename` (an MJCF file beside the task modules of `package`; a
+    plugin's task names its own package) as an MjSpec.
 
     Its arm models (``arms/*.xml``) are resolved relative to it, so it also opens as it is in
     MuJoCo's viewer: ``python -m mujoco.viewer --mjcf=src/icpi/tasks/slide.xml``.
     """
-    with resources.as_file(resources.files("icpi.tasks") / filename) as path:
+    with resources.as_file(resources.files(package) / filename) as path:
         if not path.is_file():
             raise FileNotFoundError(f"task scene {filename!r} is not installed at {path}")
         return mujoco.MjSpec.from_file(str(path))

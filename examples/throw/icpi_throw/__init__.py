@@ -1,0 +1,1 @@
+"""icpi-throw: an icpi task plugin. `icpi_throw.throw` is the pure-Python task `throw-gc`."""
