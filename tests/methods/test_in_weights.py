@@ -124,7 +124,9 @@ def test_the_slide_tasks_prompt_matches_the_paper_byte_for_byte():
     assert build_in_weights_prompt(slide, HISTORY) == HEADER + SLIDE_TEXT + INTERACTIONS
 
 
-@pytest.mark.parametrize("name", icpi.tasks.names())
+@pytest.mark.parametrize(
+    "name", [n for n in icpi.tasks.names() if icpi.tasks.spec(n).source.kind == "builtin"]
+)
 def test_every_described_task_gets_its_description_for_the_instances_goal(name):
     task = icpi.tasks.make(name)
     assert has_description(task), f"every task describes itself for In-Weights; {name} does not"

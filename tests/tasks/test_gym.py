@@ -19,7 +19,11 @@ from icpi.tasks.gym import ENV_IDS, PolicyImprovementEnv, env_id, register_envs 
 
 #: the real registered tasks, as the registry lists them at collection time, less those that
 #: run on hardware (``deterministic = False``, roll-gc-real: they need an executor)
-REAL_TASKS = [name for name in icpi.tasks.names() if icpi.tasks.make(name).deterministic]
+REAL_TASKS = [
+    name
+    for name in icpi.tasks.names()
+    if icpi.tasks.spec(name).source.kind == "builtin" and icpi.tasks.make(name).deterministic
+]
 #: check_env's advice for RL libraries; our action space is the policy's physical bounds
 NORMALISATION_ADVICE = "symmetric and normalized"
 
@@ -128,3 +132,22 @@ def test_real_task_env_passes_the_checker(name):
     obs, info = env.reset(seed=0)
     obs, reward, terminated, _, info = env.step(env.unwrapped.task.theta_0)
     assert terminated and reward == -info["cost"] and env.observation_space.contains(obs)
+
+
+def test_a_real_system_is_made_with_its_executor_and_refused_without_one(tmp_path):
+    robot = tmp_path / "robot.py"  # an executor that lands the ball 10 px right of the goal
+    robot.write_text(
+        "import json, sys\n"
+        "request = json.load(sys.stdin)\n"
+        "goal = request['goal'] or [300.0, 180.0]\n"
+        "print(json.dumps({'states': [[100.0, 180.0], [goal[0] + 10.0, goal[1]]]}))\n"
+    )
+    eid = env_id("roll-gc-real")
+    assert eid in gymnasium.registry
+    with pytest.raises(ValueError, match=f"{eid} runs on a real system: give the executor"):
+        gymnasium.make(eid)
+    env = gymnasium.make(eid, executor=f"{sys.executable} {robot}", disable_env_checker=True)
+    obs, info = env.reset(seed=0)
+    assert obs.tolist() == [10.0, 0.0]
+    obs, reward, terminated, _, info = env.step(np.array([0.1, 0.3, 1.0]))
+    assert terminated and reward == -10.0 and info["info"]["executor"].endswith("robot.py")

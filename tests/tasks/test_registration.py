@@ -28,7 +28,9 @@ def test_importing_the_package_imports_no_task_module_and_no_mujoco():
 
 
 def test_every_task_module_declares_its_tasks_and_they_are_registered_in_its_order():
-    assert icpi.tasks.names() == sorted(PAPER_ORDER)
+    # (an installed plugin's tasks may come after them: the built-in ones are these)
+    builtin = [n for n in icpi.tasks.names() if icpi.tasks.spec(n).source.kind == "builtin"]
+    assert builtin == sorted(PAPER_ORDER)
     assert icpi.tasks.names("paper") == PAPER_ORDER  # with tags: registration order
 
 

@@ -18,6 +18,10 @@
   ``info["observation_clipped"]`` says so. The unclipped error is in info.
 * action space: ``Box(theta_min, theta_max)`` in the task's units, float64 (so a policy
   inside the bounds is executed exactly as given).
+* a real system (``Task.deterministic`` False, e.g. ``icpi/RollGCReal-v1``) needs its
+  executor: ``gymnasium.make(id, executor="python my_robot.py")`` (or ``"manual"``,
+  ``executor_timeout`` seconds); every reset and step then executes on the robot (a reset
+  executes theta_0 unless ``observe_theta_0=False``). Without one, making it says so.
 * info: the full rollout as a dict (``dataclasses.asdict`` of :class:`~icpi.tasks.Rollout`:
   theta, requested_theta, clipped, states, times, goal, error, cost, info -- the task's own
   info less wall-clock timings, so that a seeded episode is reproducible) plus
@@ -81,10 +85,23 @@ class PolicyImprovementEnv(gymnasium.Env):
         error_bound: float | None = None,
         observe_theta_0: bool = True,
         render_mode: str | None = None,
+        executor: str | None = None,
+        executor_timeout: float | None = None,
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported; use None")
         self.task = task_registry.make(task) if isinstance(task, str) else task
+        if not self.task.deterministic:
+            if executor is None:
+                raise ValueError(
+                    f"{env_id(self.task)} runs on a real system: give the executor of its "
+                    f"rollouts, gymnasium.make({env_id(self.task)!r}, executor='python "
+                    "my_robot.py') (a command, see icpi.tasks.real.executor) or "
+                    "executor='manual'"
+                )
+            self.task.attach(executor, timeout_s=executor_timeout)
+        elif executor is not None:
+            raise ValueError(f"executor is for real systems; {self.task.name!r} is simulated")
         bound = self.task.error_bound if error_bound is None else error_bound
         if not (np.isfinite(bound) and bound > 0):
             raise ValueError(f"error_bound must be a positive finite number, got {bound!r}")

@@ -445,6 +445,9 @@ def env_id(task: str | Task) -> str:
     """The Gymnasium id of a task (or registered task name): its name in CamelCase with "gc"
     upper-cased, versioned with the task's version number: slide-gc at "slide-2" ->
     "icpi/SlideGC-v2"."""
-    built = make(task) if isinstance(task, str) else task
-    parts = [p.upper() if p == "gc" else p[:1].upper() + p[1:] for p in built.name.split("-")]
+    if isinstance(task, str):
+        name, built = split_reference(task)[1], make(task)
+    else:
+        name, built = task.name, task
+    parts = [p.upper() if p == "gc" else p[:1].upper() + p[1:] for p in name.split("-")]
     return f"icpi/{''.join(parts)}-v{version_number(built)}"
