@@ -110,3 +110,26 @@ def test_a_module_on_the_path_runs_as_module_colon_name_in_worker_processes(tmp_
     assert config["tasks"] == ["throw-gc"]
     assert config["task_sources"]["throw-gc"]["kind"] == "module"
     assert len((run / "results.jsonl").read_text().splitlines()) == 2 * 3
+
+
+def test_the_example_passes_gymnasiums_env_checker(monkeypatch):
+    import warnings
+
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    import icpi.tasks
+    from icpi.tasks.gym import register_envs
+
+    monkeypatch.syspath_prepend(str(EXAMPLES / "throw"))
+    icpi.tasks.make("icpi_throw.throw:throw-gc")
+    try:
+        assert register_envs()["throw-gc"] == "icpi/ThrowGC-v1"
+        env = gymnasium.make("icpi/ThrowGC-v1")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the advice to normalise the action box
+            check_env(env.unwrapped, skip_render_check=True)
+        obs, info = env.reset(seed=0)
+        assert obs.shape == (1,) and info["theta_0_rollout"]["states"].shape[1] == 1
+    finally:
+        gymnasium.registry.pop("icpi/ThrowGC-v1", None)
