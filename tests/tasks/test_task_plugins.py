@@ -141,7 +141,8 @@ def test_a_plugin_task_that_fails_the_check_names_every_problem_and_is_not_regis
     tmp_path, fresh_registry
 ):
     module = unique("sloppy")
-    extra = 'theta_0 = np.array([2.0])\nstate_labels = ("a", "b")\nversion = "beta"\n'
+    extra = ('theta_0 = np.array([2.0])\nstate_labels = ("a", "b")\nversion = "beta"\n'
+             'tags = ("simulated", "paper")\n')  # fmt: skip
     site = PluginSite(tmp_path).add(
         "sloppy", "0.0.1", {"icpi.tasks": {"sloppy": module}},
         {f"{module}.py": task_module("sloppy-reach", extra=extra)},

@@ -353,6 +353,7 @@ class ThreadPool(Pool):
 def _process_main(conn: Any, source: PlanSource) -> None:
     """A worker process: build the plans once, then run the jobs sent on `conn`."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    _quiet_plugins()
     try:
         plans = source()
     except BaseException as exc:
@@ -373,6 +374,13 @@ def _process_main(conn: Any, source: PlanSource) -> None:
             conn.send(("done", job_id))
         except BaseException as exc:
             conn.send(("failed", job_id, *_portable(exc)))
+
+
+def _quiet_plugins() -> None:
+    """In a worker: a plugin that fails to load was reported once, by the main process."""
+    from icpi.tasks.registry import PluginWarning
+
+    warnings.filterwarnings("ignore", category=PluginWarning)
 
 
 @dataclass
@@ -536,6 +544,7 @@ _RAY_PLANS: dict[str, Sequence[TaskPlan]] = {}
 
 def _ray_episode(token: str, source: PlanSource, job: Job) -> Iterator[tuple]:
     """The body of the Ray task: records of one episode, or the error that stopped it."""
+    _quiet_plugins()
     try:
         if token not in _RAY_PLANS:
             _RAY_PLANS.clear()  # one run's plans at a time per worker process

@@ -71,6 +71,8 @@ BUILTIN_MODULES = (
 ENTRY_POINT_GROUP = "icpi.tasks"
 #: characters a task name may not hold (":" separates a module, "," a list of tasks)
 _RESERVED = re.compile(r"[:,=\s]")
+#: tags that only the built-in tasks carry: the presets that reproduce the paper select by them
+BUILTIN_TAGS = frozenset({"paper", "quickstart"})
 
 
 class PluginWarning(UserWarning):
@@ -267,6 +269,12 @@ def _register_checked(tasks: Iterable[type[Task]], source: TaskSource, plugin: s
         if _spec_of_class(cls) is not None:
             continue  # registered by the module itself (a `register` call at import)
         report = check(cls, execute=False)
+        reserved = sorted(BUILTIN_TAGS & set(cls.tags))
+        if reserved:
+            report.errors.append(
+                f"tags {reserved} are reserved for icpi's own tasks (the paper and quickstart "
+                "presets select by them)"
+            )
         if report.errors:
             raise TaskError(f"task {report.name!r} ({cls.__name__}): {'; '.join(report.errors)}")
         reports.append((cls, report))
