@@ -66,7 +66,8 @@ TaskCheck = Annotated[str | None, Opt("--check", metavar="[NAME]", help="Check t
     "or malformed piece in one report; exit status 1 if a task has an error or is incomplete.")]
 # benchmark
 Tasks = Annotated[list[str] | None, Opt("--task", "-t", help="Tasks to run, comma-separated or "
-    "repeated.")]
+    "repeated: a name (built in, or an installed plugin's), or MODULE:NAME for a module on the "
+    "path.")]
 Instances = Annotated[int | None, Opt(help="Held-out instances N, seeds S..S+N-1 (default 3, or "
     "the preset's).")]
 Iterations = Annotated[int | None, Opt(help="Iterations K after theta_0 (default 10, or the "
@@ -402,6 +403,9 @@ def benchmark_command(
             load_models(plans)  # the models answer in this process
         folder = out if out is not None else ex.new_run_folder()
         say(settings.describe(plans[0].method_names, pool, folder))
+        for plan in plans:
+            if plan.dataset_file is not None:
+                say(f"dataset of {plan.task.name}: {plan.dataset_file}", style="dim")
         started = time.perf_counter()
         stops = ex.benchmark_stops(folder)
         with reported_stops(stops, started), ex.BenchmarkProgress(console) as progress:
