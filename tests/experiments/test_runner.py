@@ -20,17 +20,20 @@ from experiment_fakes import (
 )
 
 from icpi.experiments import (
+    NumericsWarning,
     ResumeError,
     RunnerError,
     TaskPlan,
     run_benchmark,
 )
 from icpi.experiments.store import (
+    FORMAT,
     RECORD_FIELDS,
     StoreError,
     TruncatedLineWarning,
     read_results,
 )
+from icpi.tasks.numerics import EXACT
 
 INSTANCES = [0, 1, 2]
 K = 6
@@ -94,6 +97,7 @@ def test_clipped_proposals_are_recorded(reference):
         assert np.all(np.array(r["theta"]) <= FakeTask.space.high)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("budget", [0, 1, 4, 7, 13])
 def test_interrupted_run_resumes_to_identical_records(tmp_path, reference, budget):
     counter: dict = {}
@@ -187,17 +191,135 @@ def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
         run_benchmark(plans(models=("other",)), instances=[0, 1], iterations=2, out=tmp_path)
 
 
-def test_resume_fails_loudly_when_the_simulation_no_longer_reproduces(tmp_path):
-    left = {"left": 2}
-    methods = {"noisy": InterruptAfter(NoisyMethod(), left)}
+def interrupted(tmp_path, change=None, task=None):
+    """A noisy-method run stopped after iteration 2, its records passed through `change`."""
+    methods = {"noisy": InterruptAfter(NoisyMethod(), {"left": 2})}
     with pytest.raises(KeyboardInterrupt):
-        run_benchmark(plans(methods), instances=[0], iterations=K, out=tmp_path)
+        run_benchmark([TaskPlan(task=task or FakeTask(), methods=methods)], instances=[0],
+                      iterations=K, out=tmp_path)  # fmt: skip
     path = tmp_path / "results.jsonl"
     records = [json.loads(line) for line in lines(path)]
-    records[-1]["cost"] += 1e-12
+    for record in records:
+        if change is not None:
+            change(record)
     path.write_text("".join(json.dumps(r) + "\n" for r in records))
-    with pytest.raises(ResumeError, match="iteration 2"):
-        run_benchmark(plans({"noisy": NoisyMethod()}), instances=[0], iterations=K, out=tmp_path)
+    return records
+
+
+def resume(tmp_path, task=None):
+    return run_benchmark([TaskPlan(task=task or FakeTask(), methods={"noisy": NoisyMethod()})],
+                         instances=[0], iterations=K, out=tmp_path)  # fmt: skip
+
+
+@pytest.mark.numerics
+def test_resume_on_the_same_numerics_must_reproduce_bit_for_bit(tmp_path):
+    """A difference far inside the tolerance is refused on the numerics that recorded it:
+    there only a change of code or physics can make one."""
+
+    def nudge(record):
+        if record["iteration"] == 2:
+            record["cost"] += 1e-15
+
+    interrupted(tmp_path, nudge)
+    with pytest.raises(ResumeError) as err:
+        resume(tmp_path)
+    message = str(err.value)
+    assert "iteration 2" in message and "on the numerics that recorded it" in message
+    assert "identical bits" in message and "code or physics" in message and "new --out" in message
+
+
+def elsewhere(record):
+    record["numerics"] = {"id": "0123456789ab", "cpu": "elsewhere", "numpy": "0.0"}
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("records", ["elsewhere", "unknown"])
+def test_resume_on_other_numerics_accepts_the_tolerance_and_records_it(tmp_path, records):
+    """Records of another machine (or of an older format, which does not say) resume when
+    re-executed outcomes are within the task's tolerance; the next record notes the replay."""
+    shift = 0.5 * FakeTask.outcome_tolerance.atol
+
+    def moved(record):
+        if records == "elsewhere":
+            elsewhere(record)
+        else:
+            for key in ("numerics", "replay", "api", "format"):  # a format-2 record
+                del record[key]
+        record["cost"] += shift
+        record["best_cost"] += shift
+
+    before = interrupted(tmp_path, moved)
+    with pytest.warns(NumericsWarning, match="2 sets of numerics"):
+        resume(tmp_path)
+    after = read_results(tmp_path)
+    assert len(after) == K + 1 and [r["cost"] for r in after[:3]] == [r["cost"] for r in before]
+    note = after[3]["replay"]
+    assert note["iterations"] == 3 and note["identical"] == 0
+    assert note["recorded_numerics"] == (["0123456789ab"] if records == "elsewhere" else [None])
+    assert note["max_difference"]["cost"] == pytest.approx(shift, rel=1e-3)
+    assert note["tolerance"] == FakeTask.outcome_tolerance.atol and note["unit"] == "m"
+    assert all(r["replay"] is None for r in after[4:])
+    # the episode went on from the recorded history: its best cost is the running minimum of
+    # the costs in the file
+    costs = [r["cost"] for r in after]
+    assert [r["best_cost"] for r in after] == list(np.minimum.accumulate(costs))
+
+
+@pytest.mark.numerics
+def test_resume_on_other_numerics_refuses_beyond_the_tolerance(tmp_path):
+    def moved(record):
+        elsewhere(record)
+        if record["iteration"] == 1:
+            record["error"][0] += 5 * FakeTask.outcome_tolerance.atol
+
+    interrupted(tmp_path, moved)
+    with pytest.raises(ResumeError) as err:
+        resume(tmp_path)
+    message = str(err.value)
+    assert "\n" not in message
+    for needle in ("iteration 1", "5e-12 m apart", "beyond the task's tolerance of 1e-12 m",
+                   "Likely cause: the numerics changed (cpu: elsewhere ->", "numpy: 0.0 ->",
+                   "Recorded on numerics 0123456789ab (elsewhere", "; now ",
+                   "Way forward: resume where the numerics match", "new --out"):  # fmt: skip
+        assert needle in message, (needle, message)
+
+
+def test_a_change_far_beyond_the_tolerance_is_named_a_change_of_physics(tmp_path):
+    def moved(record):
+        elsewhere(record)
+        if record["iteration"] == 2:
+            record["cost"] += 1e-3
+
+    interrupted(tmp_path, moved)
+    with pytest.raises(ResumeError, match=r"1e\+09 times the tolerance.*most likely changed"):
+        resume(tmp_path)
+
+
+def test_a_task_without_a_measured_tolerance_resumes_elsewhere_only_bit_for_bit(tmp_path):
+    class Unmeasured(FakeTask):
+        outcome_tolerance = EXACT
+
+    def moved(record):
+        elsewhere(record)
+        record["cost"] += 1e-16 * record["cost"] * 4
+
+    interrupted(tmp_path, lambda r: elsewhere(r), Unmeasured())
+    with pytest.warns(NumericsWarning):
+        resume(tmp_path, Unmeasured())  # identical bits on other numerics: accepted
+    assert read_results(tmp_path)[3]["replay"]["identical"] == 3
+    interrupted(tmp_path / "b", moved, Unmeasured())
+    with pytest.raises(ResumeError, match="declares no outcome_tolerance.*numerics_spread"):
+        resume(tmp_path / "b", Unmeasured())
+
+
+def test_resume_refuses_a_record_whose_policy_no_longer_executes_as_recorded(tmp_path):
+    def moved(record):
+        if record["iteration"] == 1:
+            record["theta"] = [0.123, 0.456]
+
+    interrupted(tmp_path, moved)
+    with pytest.raises(ResumeError, match="policy bounds changed"):
+        resume(tmp_path)
 
 
 def test_training_seeds_are_refused_as_evaluation_instances(tmp_path):
@@ -247,7 +369,7 @@ def test_config_records_what_was_run(tmp_path):
     assert config["methods"] == ["halfway", "noisy", "fake-llm"]
     assert config["instances"] == [0, 1] and config["iterations"] == 2
     assert config["models"] == ["fake"] and config["icpi_version"]
-    assert config["options"] == {} and config["format"] == 3
+    assert config["options"] == {} and config["format"] == FORMAT == 3
     assert config["system"] is None and config["omit_params"] == []
     assert config["cost_units"] == {"fake": "m"}
     assert config["datasets"]["fake"]["training_instances"] == 2
@@ -383,6 +505,7 @@ def test_a_real_system_resumes_from_its_records_and_never_reexecutes(tmp_path):
             and r["instance"] == 0] == list(best)  # fmt: skip
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("name", ["slide", "slide-gc"])
 def test_real_task_resume_reproduces_an_uninterrupted_run(tmp_path, name):
     import icpi.methods
@@ -412,3 +535,46 @@ def test_a_real_system_runs_one_episode_at_a_time(tmp_path):
                       instances=[0], iterations=2, out=tmp_path / "run",
                       pool=ThreadPool(2))  # fmt: skip
     assert not (tmp_path / "run").exists()
+
+
+# ------------------------------------------------ the tolerance against a change of physics
+
+
+def slide_gc_run(tmp_path, task):
+    """A slide-gc run of random shooting stopped after its second proposal, its records marked
+    as made on other numerics (so that resume compares within the tolerance)."""
+    import icpi.methods
+
+    method = icpi.methods.make("random-shooting", task)
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark([TaskPlan(task=task, methods={"random-shooting": InterruptAfter(
+            method, {"left": 2})})], instances=[0], iterations=3, out=tmp_path)  # fmt: skip
+    path = tmp_path / "results.jsonl"
+    records = [json.loads(line) for line in lines(path)]
+    for record in records:
+        elsewhere(record)
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    return lambda task: run_benchmark(
+        [TaskPlan(task=task, methods={"random-shooting": icpi.methods.make("random-shooting",
+         task)})], instances=[0], iterations=3, out=tmp_path)  # fmt: skip
+
+
+@pytest.mark.numerics
+def test_the_tolerance_refuses_a_one_percent_friction_change(tmp_path, monkeypatch):
+    """slide-gc's table friction is a constant (no hidden parameter, so only the outcomes can
+    tell): 1 % more friction moves the puck by millimetres, 10^6 times the tolerance."""
+    import icpi.tasks
+    from icpi.tasks import slide
+
+    resume_with = slide_gc_run(tmp_path / "same", icpi.tasks.make("slide-gc"))
+    with pytest.warns(NumericsWarning):
+        resume_with(icpi.tasks.make("slide-gc"))  # the same physics resumes
+    assert read_results(tmp_path / "same")[3]["replay"]["iterations"] == 3
+
+    resume_with = slide_gc_run(tmp_path / "changed", icpi.tasks.make("slide-gc"))
+    monkeypatch.setattr(slide, "GC_FRICTION", slide.GC_FRICTION * 1.01)
+    with pytest.raises(ResumeError) as err:
+        resume_with(icpi.tasks.make("slide-gc"))
+    message = str(err.value)
+    assert "iteration 0" in message and "beyond the task's tolerance" in message
+    assert "the task's code or physics most likely changed" in message

@@ -12,12 +12,20 @@ far is lost.
 
 Resume. Running again into the same folder continues where it stopped: the config must be
 identical (the differing keys are named otherwise); complete episodes are skipped; a partial
-episode is replayed from its records and continues with the next iteration.
+episode is replayed from its records and continues with the next iteration (checked within
+the task's tolerance on other numerics: :mod:`icpi.experiments.episodes`).
+
+Numerics. Every record names the numerics of the process that made it (``numerics``, a
+fingerprint). When a run's records start to come from a second set of numerics (a resume on
+another machine or with other BLAS kernels, a Ray cluster of mixed nodes), a
+:class:`NumericsWarning` says so once per new fingerprint: such a run agrees within each
+task's tolerance, not bit for bit (docs/reproducibility.md), and never mixes silently.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +35,45 @@ from icpi.experiments.plans import RunnerError, TaskPlan, check_request
 from icpi.experiments.pools import EpisodeJob, Pending, Pool, SerialPool, drive, plan_source
 from icpi.experiments.progress import BenchmarkProgress
 from icpi.experiments.store import RESULTS_FILE, ResultWriter, StoreError, group_episodes
+from icpi.tasks import numerics
+
+
+class NumericsWarning(UserWarning):
+    """The records of one run now come from processes of different numerics."""
+
+
+class _NumericsSeen:
+    """The numerics fingerprints a run's records came from; warns at each new one."""
+
+    def __init__(self, folder: Path, records: Sequence[Mapping[str, Any]]) -> None:
+        self.folder = folder
+        self.seen: dict[str | None, dict | None] = {}
+        for record in records:
+            self._key(record.get("numerics"))
+
+    def _key(self, values: Any) -> str | None:
+        key = values["id"] if numerics.is_fingerprint(values) else None
+        self.seen.setdefault(key, values if key is not None else None)
+        return key
+
+    def add(self, record: Mapping[str, Any]) -> None:
+        values = record.get("numerics")
+        key = values["id"] if numerics.is_fingerprint(values) else None
+        if key in self.seen:
+            return
+        earlier = [numerics.describe(v) if v else "unknown (records of an older icpi)"
+                   for v in self.seen.values()]  # fmt: skip
+        self._key(values)
+        if earlier:
+            new = numerics.describe(values) if key else "unknown"
+            warnings.warn(
+                f"{self.folder / RESULTS_FILE}: records now come from {len(self.seen)} sets of "
+                f"numerics: from here on {new}; before, {'; '.join(earlier)}. Such a run agrees "
+                "within each task's tolerance, not bit for bit (docs/reproducibility.md); every "
+                "record names its numerics",
+                NumericsWarning,
+                stacklevel=2,
+            )
 
 
 def run_benchmark(
@@ -62,7 +109,9 @@ def run_benchmark(
         )
     folder = prepare_folder(out, make_config(built, instances, iterations))
     with ResultWriter(folder / RESULTS_FILE) as writer:
-        existing = group_episodes(writer.open())
+        opened = writer.open()
+        seen = _NumericsSeen(folder, opened)
+        existing = group_episodes(opened)
         jobs = _jobs(built, instances, iterations, existing)
         unknown = sorted(set(existing) - {job.key for job in jobs}, key=str)
         if unknown:
@@ -75,6 +124,7 @@ def run_benchmark(
         pending = [Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
 
         def record(_: Pending, record: dict[str, Any]) -> dict[str, Any]:
+            seen.add(record)
             written = writer.write(record)
             if progress is not None:
                 progress.update(record)

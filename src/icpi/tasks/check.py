@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from icpi.tasks.base import PolicySpace, Rollout, Task, TaskInstance
+from icpi.tasks.numerics import Tolerance
 
 #: the builders a task may name as `Task.dataset_builder`
 BUILDERS = ("brute-force", "hindsight")
@@ -141,7 +142,7 @@ def _declarations(task: Task, report: TaskReport) -> None:
     values = {m: _read(task, m, report) for m in (
         "goal_conditioned", "space", "theta_0", "error_bound", "state_dim", "version",
         "cost_unit", "deterministic", "camera", "state_labels", "dataset_builder",
-        "goal_region", "hindsight_in_goal_region", "tags")}  # fmt: skip
+        "goal_region", "hindsight_in_goal_region", "tags", "outcome_tolerance")}  # fmt: skip
     get = {m: v for m, (ok, v) in values.items() if ok}
     for member in ("goal_conditioned", "deterministic", "hindsight_in_goal_region"):
         if member in get and not isinstance(get[member], bool | np.bool_):
@@ -178,6 +179,9 @@ def _declarations(task: Task, report: TaskReport) -> None:
             errors.append(f"version {get['version']!r} must start with a word ending in its "
                           "number, e.g. 'throw-1: ...' (datasets and the Gymnasium id carry "
                           "it)")  # fmt: skip
+    if "outcome_tolerance" in get and not isinstance(get["outcome_tolerance"], Tolerance):
+        errors.append(f"outcome_tolerance must be an icpi.tasks.numerics.Tolerance, got "
+                      f"{get['outcome_tolerance']!r}")  # fmt: skip
     for member in ("cost_unit", "camera"):
         if member in get and not (isinstance(get[member], str) and get[member]):
             errors.append(f"{member} must be a non-empty text, got {get[member]!r}")
