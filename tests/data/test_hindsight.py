@@ -116,8 +116,9 @@ def test_journal_resumes_without_executing_anything_twice(tmp_path: Path) -> Non
 
     with pytest.raises(Crash):
         build_hindsight(task, SETTINGS, journal=journal, on_rollout=crash_after)
-    lines = journal.read_text().splitlines()
-    assert len(lines) == 1 + 7  # the header and every execution, written as it happened
+    kinds = [json.loads(line)["kind"] for line in journal.read_text().splitlines()]
+    # the header, and every execution's intent and outcome, written as it happened
+    assert kinds[0] == "header" and kinds[1::2] == ["intent"] * 7 and len(kinds) == 1 + 2 * 7
     # a crash while writing leaves a partial last line: it was never recorded
     with open(journal, "a") as fh:
         fh.write('{"kind": "alternative", "gui')
@@ -131,6 +132,27 @@ def test_journal_resumes_without_executing_anything_twice(tmp_path: Path) -> Non
     assert np.array_equal(data.theta, whole.theta) and np.array_equal(data.error, whole.error)
     assert data.meta["stats"]["reused_from_journal"] == 7
     assert all(json.loads(line) for line in journal.read_text().splitlines())
+
+
+def test_an_unfinished_simulated_execution_runs_again_a_real_one_is_refused(
+    tmp_path: Path,
+) -> None:
+    from icpi.data.hindsight import UnfinishedCallError
+
+    journal = tmp_path / "j.jsonl"
+    whole = build_hindsight(LinearTask(), SETTINGS, journal=journal)
+    lines = journal.read_text().splitlines()
+    # a build stopped during its last execution: its intent is there, its outcome is not
+    journal.write_text("\n".join(lines[:-1]) + "\n")
+    task = LinearTask()  # deterministic: nothing ran on hardware, it is executed again
+    assert np.array_equal(build_hindsight(task, SETTINGS, journal=journal).theta, whole.theta)
+    assert task.calls == 1
+    journal.write_text("\n".join(lines[:-1]) + "\n")
+    real = LinearTask()
+    real.deterministic = False
+    with pytest.raises(UnfinishedCallError, match="alternative 3 .*the robot may have"):
+        build_hindsight(real, SETTINGS, journal=journal)
+    assert real.calls == 0
 
 
 def test_journal_of_other_settings_is_refused(tmp_path: Path) -> None:

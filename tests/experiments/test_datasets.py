@@ -3,6 +3,7 @@ not fit the builder (``icpi dataset build``); preparing a collection on a real s
 
 from __future__ import annotations
 
+import json
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -158,7 +159,11 @@ def test_a_hindsight_build_in_workers_journals_every_guide_and_resumes(throw_on_
     parallel = build_task_dataset(THROW, out=tmp_path / "p.npz", journal=journal, workers=2,
                                   **kwargs)  # fmt: skip
     lines = journal.read_text().splitlines()
-    assert len(lines) == 1 + serial.dataset.meta["stats"]["executions"]  # header + executions
+    kinds = [json.loads(line)["kind"] for line in lines]
+    executions = serial.dataset.meta["stats"]["executions"]
+    # the header, then each execution's intent and its outcome, a guide's lines together
+    assert kinds[0] == "header" and kinds.count("intent") == executions
+    assert len(kinds) == 1 + 2 * executions
     for key in ("executions", "guides_outside_goal_region", "cost"):
         assert serial.dataset.meta["stats"][key] == parallel.dataset.meta["stats"][key]
     import numpy as np

@@ -24,13 +24,16 @@ from icpi.experiments.config import make_config
 from icpi.experiments.datasets import (
     BuiltDataset,
     build_task_dataset,
+    collect_dataset,
     collection_printer,
     goal_region,
     prepare_collection,
 )
 from icpi.experiments.dry_run import DryRun, estimate_run
 from icpi.experiments.episodes import ResumeError, RunningEpisode
+from icpi.experiments.executions import UnfinishedCallError, unfinished_policy
 from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
+from icpi.experiments.locks import LockedError
 from icpi.experiments.plans import (
     PlanRequest,
     RunnerError,
@@ -52,6 +55,7 @@ from icpi.experiments.pools import (
 )
 from icpi.experiments.prices import Price, PriceError, gather_prices
 from icpi.experiments.progress import BenchmarkProgress, progress_bar
+from icpi.experiments.repair import Repaired, repair_run
 from icpi.experiments.run import NumericsWarning, run_benchmark
 from icpi.experiments.settings import (
     BenchmarkSettings,
@@ -79,6 +83,7 @@ __all__ = [
     "EpisodeJob",
     "FixedGoalTask",
     "LiveEpisode",
+    "LockedError",
     "PlanRequest",
     "Pool",
     "Price",
@@ -86,6 +91,7 @@ __all__ = [
     "ProcessPool",
     "RayPool",
     "NumericsWarning",
+    "Repaired",
     "ResumeError",
     "RunnerError",
     "RunningEpisode",
@@ -95,6 +101,7 @@ __all__ = [
     "StoreError",
     "TaskPlan",
     "ThreadPool",
+    "UnfinishedCallError",
     "WorkerLostWarning",
     "attach_executors",
     "benchmark_stops",
@@ -103,6 +110,7 @@ __all__ = [
     "build_task_dataset",
     "check_count",
     "check_request",
+    "collect_dataset",
     "collection_printer",
     "collection_stops",
     "episode_stops",
@@ -121,7 +129,9 @@ __all__ = [
     "progress_bar",
     "read_config",
     "read_results",
+    "repair_run",
     "resolve_benchmark",
     "run_benchmark",
+    "unfinished_policy",
     "uses_llm",
 ]

@@ -11,15 +11,16 @@ from its reference (a plugin's or a module's task too); the dataset is the one a
 build gives, bit for bit (each instance or guide draws from its own seeded generator), and
 the journal of a hindsight build is written by this process as each guide comes back.
 `goal_region` is the box a task's guides may be kept to (``--in-goal-region``);
-`prepare_collection` and `collection_printer` are for gathering a dataset on a real system
-(``icpi dataset collect``).
+`prepare_collection`, `collection_printer` and `collect_dataset` are for gathering a dataset
+on a real system (``icpi dataset collect``: one process per journal, its lock held by the
+executor's guard too, :mod:`icpi.experiments.locks`).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from contextlib import AbstractContextManager
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,9 +29,11 @@ from icpi.data import build as brute_force
 from icpi.data import hindsight
 from icpi.data.dataset import ImprovementDataset, shipped_path, user_path
 from icpi.errors import InputError
+from icpi.experiments.locks import journal_lock
 from icpi.experiments.pools import Job, Pending, ProcessPool, drive
 from icpi.experiments.settings import attach_executors, check_count
 from icpi.tasks.base import Rollout, Task
+from icpi.tasks.real.executor import held_by_executors
 
 #: the builders ``--builder`` accepts
 BUILDERS = ("brute-force", "hindsight")
@@ -90,9 +93,12 @@ class GuideJob(Job):
     settings: hindsight.HindsightSettings
     guide: int
     past: tuple[dict[str, Any], ...] = ()
+    #: what to do with this guide's unfinished draws (`hindsight.unfinished_decisions`)
+    decisions: tuple[tuple[hindsight.Draw, str], ...] = ()
 
     def run(self, context: Any, **_: Any) -> Any:
-        yield hindsight.build_guide(context, self.settings, self.guide, past=list(self.past))
+        yield hindsight.build_guide(context, self.settings, self.guide, past=list(self.past),
+                                    decisions=dict(self.decisions))  # fmt: skip
 
     def describe(self) -> str:
         return f"hindsight guide {self.guide}"
@@ -215,8 +221,14 @@ def _hindsight_in_pool(
 ) -> ImprovementDataset:  # fmt: skip
     book = hindsight.open_journal(task, settings, journal) if journal is not None else None
     entries = book.entries if book is not None else []
+    decisions = hindsight.unfinished_decisions(task, book, None)
     jobs: list[Job] = [
-        GuideJob(settings, g, tuple(e for e in entries if e.get("guide") == g))
+        GuideJob(
+            settings,
+            g,
+            tuple(e for e in entries if e.get("guide") == g),
+            tuple((d, a) for d, a in decisions.items() if d[1] == g),
+        )
         for g in range(settings.guides)
     ]
     started = time.perf_counter()
@@ -289,3 +301,27 @@ def collection_printer(
         say(text)
 
     return show
+
+
+def collect_dataset(
+    task: Task,
+    settings: hindsight.HindsightSettings,
+    *,
+    journal: Path,
+    out: Path,
+    on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
+    on_unfinished: Callable[[str], str] | None = None,
+    notify: Callable[[str], None] | None = None,
+) -> tuple[ImprovementDataset, Path]:
+    """Gather a hindsight dataset on a real system into `journal` and save it at `out`,
+    holding the journal's lock throughout (a second collection into it stops with one line
+    naming this one); `on_unfinished` decides what to do with executions the journal shows
+    unfinished (`icpi.data.hindsight.build_hindsight`). Returns the dataset and its path."""
+    with journal_lock(journal).acquire(notify) as lock:
+        held = held_by_executors(lock.fd) if lock.fd is not None else nullcontext()
+        with held:
+            built = hindsight.build_hindsight(
+                task, settings, journal=journal, on_rollout=on_rollout, on_unfinished=on_unfinished
+            )
+            saved = built.save(out)
+    return built, Path(saved)

@@ -55,6 +55,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from icpi.experiments.episodes import RunningEpisode
+from icpi.experiments.executions import ExecutionJournal
 from icpi.experiments.plans import RunnerError, TaskPlan
 
 #: how often one episode may lose its worker before the run stops
@@ -75,10 +76,16 @@ class Job(ABC):
 
     @abstractmethod
     def run(
-        self, context: Any, *, simulation_lock: Any = None, stop: threading.Event | None = None
+        self,
+        context: Any,
+        *,
+        simulation_lock: Any = None,
+        stop: threading.Event | None = None,
+        journal: ExecutionJournal | None = None,
     ) -> Iterator[Any]:
-        """The records of this job; `simulation_lock` is held around every rollout and `stop`
-        ends the job between records (threads)."""
+        """The records of this job; `simulation_lock` is held around every rollout, `stop`
+        ends the job between records (threads) and `journal` is the run's execution journal
+        (a real system's, which runs in the serial pool only)."""
 
     def resumed(self, received: Sequence[Any]) -> Job:
         """The job to run again after its worker died, `received` records in (default: all
@@ -110,9 +117,15 @@ class EpisodeJob(Job):
         return f"task {self.task!r}, method {self.method!r}{model}, instance {self.seed}"
 
     def run(
-        self, context: Any, *, simulation_lock: Any = None, stop: threading.Event | None = None
+        self,
+        context: Any,
+        *,
+        simulation_lock: Any = None,
+        stop: threading.Event | None = None,
+        journal: ExecutionJournal | None = None,
     ) -> Iterator[dict[str, Any]]:
-        return episode_records(context, self, simulation_lock=simulation_lock, stop=stop)
+        return episode_records(context, self, simulation_lock=simulation_lock, stop=stop,
+                               journal=journal)  # fmt: skip
 
     def resumed(self, received: Sequence[Any]) -> EpisodeJob:
         """The episode with the iterations received so far: replayed like a resume."""
@@ -125,12 +138,13 @@ def episode_records(
     *,
     simulation_lock: Any = None,
     stop: threading.Event | None = None,
+    journal: ExecutionJournal | None = None,
 ) -> Iterator[dict[str, Any]]:
     """The records of `job`'s remaining iterations, each as soon as it is done.
 
     The episode is first rebuilt from `job.records` (see :meth:`RunningEpisode.replay`).
     `simulation_lock` (a lock) is held around every rollout; `stop` ends the episode
-    between iterations.
+    between iterations; `journal` is the run's execution journal (a real system's).
     """
     plan = next((p for p in plans if p.task.name == job.task), None)
     method = plan.methods.get((job.method, job.model)) if plan is not None else None
@@ -140,7 +154,7 @@ def episode_records(
     with lock:
         episode = RunningEpisode(
             plan.task, job.method, method, job.seed, job.iterations, job.model,
-            simulation_lock=simulation_lock,
+            simulation_lock=simulation_lock, journal=journal,
         )  # fmt: skip
     episode.replay(job.records)
     while not episode.finished and not (stop is not None and stop.is_set()):
@@ -250,13 +264,16 @@ class Pool(ABC):
 
 
 class SerialPool(Pool):
-    """Episodes one after the other in this process; exceptions propagate as they are."""
+    """Episodes one after the other in this process; exceptions propagate as they are. The
+    only pool of a real system: `journal` is its run's execution journal, set by
+    `run_benchmark`."""
 
     slots = 1
 
     def __init__(self) -> None:
         self._plans: Sequence[TaskPlan] = ()
         self._jobs: list[tuple[int, Job]] = []
+        self.journal: ExecutionJournal | None = None
 
     def start(self, plans: Sequence[TaskPlan], source: PlanSource) -> None:
         self._plans = plans
@@ -267,7 +284,7 @@ class SerialPool(Pool):
     def events(self, timeout: float) -> Iterator[Event]:
         while self._jobs:
             job_id, job = self._jobs.pop(0)
-            for record in job.run(self._plans):
+            for record in job.run(self._plans, journal=self.journal):
                 yield Record(job_id, record)
             yield Done(job_id)
 

@@ -22,17 +22,35 @@ greedy ask of one prompt shares one entry. A sampled request is keyed by its see
 rerun gets the reply of the first run, even from an endpoint whose seeded sampling is not
 repeatable (clear the cache for fresh samples).
 
-What is stored: the key, the model's name, the reply text, the time and the reply's
-``details``: its ``finish_reason``, ``usage`` (token counts) and ``system_fingerprint`` as the
-model gave them (JSON, null when the backend reported none); never the prompt, an API key, a
-request header or a URL's credentials. Errors (an endpoint that is down, a refused request)
-are never stored: only replies. A reply served from the cache carries those details (of the
-call that produced it) and ``cached=True``: it cost no model call.
+What is stored: the key, the model's name, the reply text (at most
+`icpi.llm.base.MAX_REPLY_CHARS` characters: a longer reply is cut before it is stored, and
+``truncated_from`` keeps its length), the time, the reply's ``details``: its
+``finish_reason``, ``usage`` (token counts) and ``system_fingerprint`` as the model gave them
+(JSON, null when the backend reported none), and a checksum: the SHA-256 of the key, the
+reply, its length and its details (`reply_checksum`); never the prompt, an API key, a request
+header or a URL's credentials. Errors (an endpoint that is down, a refused request) are never
+stored: only replies. A reply served from the cache carries those details (of the call that
+produced it) and ``cached=True``: it cost no model call.
+
+Integrity. Every read checks the reply against its checksum: a reply changed on disk is
+never used -- it is dropped, a `CacheWarning` (one line) says so, and the model is asked
+again.
 
 Table format (`CACHE_FORMAT`, in the ``meta`` table): 1, ``replies(key, model, reply,
-created)``; 2, the same plus the column ``details``. A format-1 file is migrated in place on
-open (the column is added, its old entries have no details; their keys are unchanged); a file
-of a newer format is refused with a message to clear it or choose another directory.
+created)``; 2, the same plus the column ``details``; 3, plus ``checksum`` and
+``truncated_from``. A file of format 1 or 2 is migrated in place on open (the columns are
+added, old entries have no details; their keys are unchanged, and their replies are
+checksummed as they are then: what an older icpi stored is trusted once); a file of a newer
+format is refused.
+
+Errors. Every failure is one `CacheError` line saying what to do, by its cause (`kind`):
+"busy" (another process holds the write lock longer than `BUSY_TIMEOUT_S`: wait, or use
+another directory), "read-only" (no permission, a read-only or immutable file), "full" (no
+space left), "corrupt" (not an SQLite database, or damaged: ``icpi cache clear`` deletes
+it), "format" (a newer icpi's file), "io". `clear_cache` empties the cache through SQLite
+(waiting at most `CLEAR_BUSY_TIMEOUT_S` for a writer); it deletes the file only when it is
+corrupt *and* no process holds a lock on it (the file, its WAL and its shared memory), and
+never turns a busy or permission error into "corrupt".
 
 Several threads and processes may read and write one cache at once (SQLite in WAL mode with a
 busy timeout). When two of them ask the same new question at the same moment, the first reply
@@ -42,34 +60,105 @@ must be on a local disk (SQLite's WAL does not work over network file systems).
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import sqlite3
 import sys
 import threading
+import warnings
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError
+from icpi.llm.base import Completion, CompletionRequest, LanguageModel, LLMError, bounded
 
 #: environment variable naming the cache directory
 CACHE_DIR_ENV = "ICPI_CACHE_DIR"
 #: the cache's file inside its directory
 CACHE_FILE = "responses.sqlite3"
 #: version of the table layout (module docstring); older files are migrated, newer refused
-CACHE_FORMAT = 2
+CACHE_FORMAT = 3
 #: version of the key payload; raw-completion keys are unchanged since version 1
 KEY_VERSION = 1
 #: the fields of a reply's stored details
 DETAIL_FIELDS = ("finish_reason", "usage", "system_fingerprint")
 #: seconds a writer waits for another process's lock before giving up
 BUSY_TIMEOUT_S = 60.0
+#: seconds `clear_cache` waits for another process's write lock before saying it is busy
+CLEAR_BUSY_TIMEOUT_S = 5.0
 
 
 class CacheError(LLMError):
-    """The response cache cannot be used (unwritable directory, corrupt or foreign file)."""
+    """The response cache cannot be used; `kind` says why (module docstring, "Errors")."""
+
+    def __init__(self, message: str, kind: str = "io") -> None:
+        super().__init__(message)
+        self.kind = kind
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (str(self), self.kind))
+
+
+class CacheWarning(UserWarning):
+    """A stored reply failed its checksum: it was dropped and the model asked again."""
+
+
+def reply_checksum(
+    key: str, reply: str, truncated_from: int | None, details: str | None = None
+) -> str:
+    """The SHA-256 that a stored reply carries: its key, text, original length and details
+    (their JSON text as stored)."""
+    length = "" if truncated_from is None else str(int(truncated_from))
+    text = f"{key}\0{reply}\0{length}\0{'' if details is None else details}"
+    return hashlib.sha256(text.encode("utf-8", errors="surrogatepass")).hexdigest()
+
+
+#: SQLite result codes (`sqlite3.Error.sqlite_errorname`, primary part) -> error kind
+_KINDS = {
+    "SQLITE_BUSY": "busy",
+    "SQLITE_LOCKED": "busy",
+    "SQLITE_READONLY": "read-only",
+    "SQLITE_PERM": "read-only",
+    "SQLITE_AUTH": "read-only",
+    "SQLITE_CANTOPEN": "read-only",
+    "SQLITE_FULL": "full",
+    "SQLITE_CORRUPT": "corrupt",
+    "SQLITE_NOTADB": "corrupt",
+}
+
+
+def _kind(exc: BaseException) -> str:
+    if isinstance(exc, sqlite3.Error):
+        name = str(getattr(exc, "sqlite_errorname", "") or "")
+        primary = "_".join(name.split("_")[:2])
+        return _KINDS.get(primary, "io")
+    if isinstance(exc, OSError):
+        kinds = {errno.ENOSPC: "full", errno.EDQUOT: "full", errno.EROFS: "read-only",
+                 errno.EACCES: "read-only", errno.EPERM: "read-only"}  # fmt: skip
+        return kinds.get(exc.errno, "io")
+    return "io"
+
+
+def cache_error(exc: BaseException, path: Path, doing: str) -> CacheError:
+    """`exc` (SQLite's or the file system's), met while `doing` with the cache at `path`,
+    as one line saying what to do about it."""
+    kind = _kind(exc)
+    directory = path.parent
+    where = f"the response cache {path}"
+    advice = {
+        "busy": "another process holds its write lock: wait for it, or choose another --cache DIR",
+        "read-only": "it cannot be written (no permission, or a read-only or immutable "
+        "file): make it writable, choose another --cache DIR or run with --no-cache",
+        "full": "no space left on its device: free space, choose another --cache DIR or run "
+        "with --no-cache",
+        "corrupt": f"it is damaged or not a cache: `icpi cache clear --cache {directory}` "
+        "deletes it (its replies are asked for again)",
+        "io": "choose another --cache DIR or run with --no-cache",
+    }[kind]
+    detail = " ".join(str(exc).split()) or type(exc).__name__
+    return CacheError(f"{where} failed while {doing} ({detail}): {advice}", kind)
 
 
 def default_cache_dir() -> Path:
@@ -125,6 +214,8 @@ class StoredReply:
     #: finish_reason, usage and system_fingerprint of the call that produced it (None when
     #: stored without them: by the backend, or by a format-1 cache)
     details: dict | None = None
+    #: the reply's length before it was cut to MAX_REPLY_CHARS, None when it was not
+    truncated_from: int | None = None
 
 
 @dataclass(frozen=True)
@@ -148,15 +239,20 @@ class ResponseCache:
     Safe to share between threads; several processes may open the same directory.
     """
 
-    def __init__(self, directory: str | os.PathLike | None = None) -> None:
+    def __init__(
+        self, directory: str | os.PathLike | None = None, *, busy_timeout_s: float = BUSY_TIMEOUT_S
+    ) -> None:
         self.directory = Path(directory) if directory is not None else default_cache_dir()
         self.path = self.directory / CACHE_FILE
         self._lock = threading.Lock()
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             self._db = sqlite3.connect(
-                self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None, check_same_thread=False
+                self.path, timeout=busy_timeout_s, isolation_level=None, check_same_thread=False
             )
+        except (OSError, sqlite3.Error) as exc:
+            raise cache_error(exc, self.path, "opening it") from None
+        try:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
             self._db.execute(
@@ -168,33 +264,42 @@ class ResponseCache:
             )
             self._db.execute(
                 "CREATE TABLE IF NOT EXISTS replies (key TEXT PRIMARY KEY, model TEXT NOT NULL, "
-                "reply TEXT NOT NULL, created TEXT NOT NULL, details TEXT)"
+                "reply TEXT NOT NULL, created TEXT NOT NULL, details TEXT, checksum TEXT, "
+                "truncated_from INTEGER)"
             )
             found = self._migrate()
         except (OSError, sqlite3.Error) as exc:
-            raise CacheError(
-                f"cannot use the response cache {self.path}: {exc}; run `icpi cache clear "
-                f"--cache {self.directory}`, choose another --cache DIR or run with --no-cache"
-            ) from exc
+            self._db.close()
+            raise cache_error(exc, self.path, "opening it") from None
         if found != str(CACHE_FORMAT):
             self._db.close()
             raise CacheError(
-                f"the response cache {self.path} has format {found}, this icpi reads format "
-                f"{CACHE_FORMAT}; run `icpi cache clear --cache {self.directory}` or choose "
-                "another --cache DIR"
+                f"the response cache {self.path} has format {found}, written by a newer icpi "
+                f"(this one reads formats 1..{CACHE_FORMAT}); upgrade icpi, choose another "
+                "--cache DIR or run with --no-cache",
+                "format",
             )
 
     def _migrate(self) -> str:
-        """Bring a format-1 file to `CACHE_FORMAT` (add the ``details`` column) in one
-        transaction; return the file's format afterwards. Several processes may open an old
-        file at once: the first one migrates it, the others find it migrated."""
+        """Bring a file of format 1 or 2 to `CACHE_FORMAT` in one transaction (the columns
+        added, its replies checksummed as they are); the file's format afterwards. Of several
+        processes opening an old file at once, the first migrates it."""
         self._db.execute("BEGIN IMMEDIATE")
         try:
             (found,) = self._db.execute("SELECT value FROM meta WHERE name = 'format'").fetchone()
-            if found == "1":
+            if found in ("1", "2"):
                 columns = {row[1] for row in self._db.execute("PRAGMA table_info(replies)")}
-                if "details" not in columns:
-                    self._db.execute("ALTER TABLE replies ADD COLUMN details TEXT")
+                for column, kind in (
+                    ("details", "TEXT"), ("checksum", "TEXT"), ("truncated_from", "INTEGER")
+                ):  # fmt: skip
+                    if column not in columns:
+                        self._db.execute(f"ALTER TABLE replies ADD COLUMN {column} {kind}")
+                rows = self._db.execute("SELECT key, reply, details FROM replies").fetchall()
+                self._db.executemany(
+                    "UPDATE replies SET checksum = ? WHERE key = ?",
+                    [(reply_checksum(key, reply, None, details), key)
+                     for key, reply, details in rows],
+                )  # fmt: skip
                 self._db.execute(
                     "UPDATE meta SET value = ? WHERE name = 'format'", (str(CACHE_FORMAT),)
                 )
@@ -205,25 +310,57 @@ class ResponseCache:
             raise
         return found
 
-    def get(self, key: str) -> StoredReply | None:
-        """The stored reply for `key`, or None."""
-        with self._lock:
-            row = self._run("SELECT reply, details FROM replies WHERE key = ?", (key,)).fetchone()
-        return None if row is None else StoredReply(row[0], _details(row[1]))
+    _SELECT = "SELECT reply, details, checksum, truncated_from FROM replies WHERE key = ?"
 
-    def put(self, key: str, model: str, reply: str, details: dict | None = None) -> StoredReply:
-        """Store `reply` (with its `details`) unless `key` is already stored; return what is
-        stored under `key`."""
+    def _checked(self, key: str, row: tuple | None) -> StoredReply | None:
+        """A row (reply, details, checksum, truncated_from) if it passes its checksum; else
+        the row is dropped with a CacheWarning and None is returned (the model is asked
+        again)."""
+        if row is None:
+            return None
+        reply, details, checksum, truncated_from = row
+        sound = isinstance(reply, str) and (details is None or isinstance(details, str))
+        if sound and checksum == reply_checksum(key, reply, truncated_from, details):
+            return StoredReply(reply, _details(details), truncated_from)
+        self._run("DELETE FROM replies WHERE key = ? AND checksum IS ?", (key, checksum))
+        warnings.warn(
+            f"the response cache {self.path}: the reply stored under key {key[:16]}... does not "
+            "match its checksum (changed on disk?); it was dropped and the model is asked "
+            "again",
+            CacheWarning,
+            stacklevel=3,
+        )
+        return None
+
+    def get(self, key: str) -> StoredReply | None:
+        """The stored reply for `key` (checked against its checksum), or None."""
+        with self._lock:
+            return self._checked(key, self._run(self._SELECT, (key,)).fetchone())
+
+    def put(
+        self,
+        key: str,
+        model: str,
+        reply: str,
+        details: dict | None = None,
+        truncated_from: int | None = None,
+    ) -> StoredReply:
+        """Store `reply` (with its `details`) unless `key` holds a sound one already; return
+        what is stored under `key`."""
         created = datetime.now(UTC).isoformat(timespec="seconds")
         text = None if details is None else json.dumps(details, sort_keys=True, allow_nan=False)
+        checksum = reply_checksum(key, reply, truncated_from, text)
         with self._lock:
-            self._run(
-                "INSERT OR IGNORE INTO replies (key, model, reply, created, details) "
-                "VALUES (?, ?, ?, ?, ?)",
-                (key, model, reply, created, text),
-            )
-            row = self._run("SELECT reply, details FROM replies WHERE key = ?", (key,)).fetchone()
-        return StoredReply(reply, details) if row is None else StoredReply(row[0], _details(row[1]))
+            for _ in range(2):  # a damaged entry in the way is dropped, then ours goes in
+                self._run(
+                    "INSERT OR IGNORE INTO replies (key, model, reply, created, details, "
+                    "checksum, truncated_from) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (key, model, reply, created, text, checksum, truncated_from),
+                )
+                stored = self._checked(key, self._run(self._SELECT, (key,)).fetchone())
+                if stored is not None:
+                    return stored
+        return StoredReply(reply, details, truncated_from)  # pragma: no cover - dropped twice
 
     def info(self) -> CacheInfo:
         with self._lock:
@@ -257,10 +394,8 @@ class ResponseCache:
         try:
             return self._db.execute(sql, args)
         except sqlite3.Error as exc:
-            raise CacheError(
-                f"the response cache {self.path} failed: {exc}; run `icpi cache clear --cache "
-                f"{self.directory}` or run with --no-cache"
-            ) from exc
+            doing = "reading it" if sql.startswith("SELECT") else "writing it"
+            raise cache_error(exc, self.path, doing) from None
 
     def __enter__(self) -> ResponseCache:
         return self
@@ -319,13 +454,13 @@ class CachedModel(LanguageModel):
         stored = self.cache.get(key)
         if stored is not None:
             return self._served(stored, request)
-        fresh = self.model.generate(request)
+        fresh = bounded(self.model.generate(request))  # a runaway reply is cut before storing
         details = {
             "finish_reason": fresh.finish_reason,
             "usage": dict(fresh.usage) if fresh.usage is not None else None,
             "system_fingerprint": fresh.system_fingerprint,
         }
-        kept = self.cache.put(key, self.model.name, fresh.text, details)
+        kept = self.cache.put(key, self.model.name, fresh.text, details, fresh.truncated_from)
         if kept.text != fresh.text:  # another process stored its reply first: use that one
             return self._served(kept, request)
         return fresh
@@ -341,6 +476,7 @@ class CachedModel(LanguageModel):
             system_fingerprint=details.get("system_fingerprint"),
             api=self.model.api,
             request=self.model.request_body(request),
+            truncated_from=stored.truncated_from,
         )
 
     def __repr__(self) -> str:
@@ -370,17 +506,63 @@ def cache_info(directory: str | os.PathLike | None = None) -> CacheInfo:
 
 def clear_cache(directory: str | os.PathLike | None = None, model: str | None = None) -> int:
     """Empty the cache in `directory` (only `model`'s entries when given); return how many
-    entries went. A file that SQLite cannot read (corrupt, another format) is deleted whole."""
+    entries went. A busy, read-only or full cache is a CacheError saying so and nothing is
+    deleted; a corrupt file is deleted whole, but only when no other process has it open
+    (module docstring)."""
     directory = Path(directory) if directory is not None else default_cache_dir()
     path = directory / CACHE_FILE
     if not path.exists():
         return 0
     try:
-        with ResponseCache(directory) as cache:
+        with ResponseCache(directory, busy_timeout_s=CLEAR_BUSY_TIMEOUT_S) as cache:
             return cache.clear(model)
-    except CacheError:
-        if model is not None:
+    except CacheError as exc:
+        if exc.kind != "corrupt" or model is not None:
             raise
-        for suffix in ("", "-wal", "-shm"):
-            path.with_name(path.name + suffix).unlink(missing_ok=True)
-        return 0
+    _delete_unused(path)
+    return 0
+
+
+def _delete_unused(path: Path) -> None:
+    """Delete a corrupt cache file (and its WAL and shared-memory files) after taking an
+    exclusive lock on each: a file another process has open or cannot be opened is kept."""
+    import fcntl
+
+    files = [p for p in (path, *(path.with_name(path.name + s) for s in ("-wal", "-shm")))
+             if p.exists()]  # fmt: skip
+    held = []
+    try:
+        for file in files:
+            try:
+                fd = os.open(file, os.O_RDWR)
+            except OSError as exc:
+                raise CacheError(
+                    f"the response cache {path} is damaged, but {file} cannot be opened to "
+                    f"delete it ({exc.strerror}); nothing was deleted",
+                    _kind(exc),
+                ) from None
+            held.append(fd)
+            try:
+                fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise CacheError(
+                    f"the response cache {path} is damaged, but another process is using "
+                    f"{file} (it holds a lock on it); nothing was deleted: stop it, then clear "
+                    "again",
+                    "busy",
+                ) from None
+        for file in files:
+            try:
+                file.unlink()
+            except FileNotFoundError:
+                pass
+            except OSError as exc:
+                raise CacheError(
+                    f"the response cache {path} is damaged, but {file} cannot be deleted "
+                    f"({exc.strerror}: an immutable file, or a folder without write "
+                    "permission); delete it yourself or choose another --cache DIR",
+                    _kind(exc),
+                ) from None
+    finally:
+        for fd in held:
+            os.close(fd)

@@ -34,6 +34,11 @@ from icpi.tasks.base import (  # noqa: E402
     TaskInstance,
 )
 from icpi.tasks.check import TaskReport, check, implements  # noqa: E402
+from icpi.tasks.real.interrupts import (  # noqa: E402
+    Interrupted,
+    deferred_interrupts,
+    handle_signals,
+)
 from icpi.tasks.registry import (  # noqa: E402
     ENTRY_POINT_GROUP,
     PluginWarning,
@@ -50,6 +55,7 @@ from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "Interrupted",
     "PluginWarning",
     "PolicySpace",
     "Recording",
@@ -62,7 +68,9 @@ __all__ = [
     "TaskSource",
     "TaskSpec",
     "check",
+    "deferred_interrupts",
     "env_id",
+    "handle_signals",
     "implements",
     "make",
     "names",

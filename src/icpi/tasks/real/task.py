@@ -8,9 +8,10 @@ attached to it (``--executor``, `icpi.tasks.real.executor`): icpi sends theta (c
 bounds) and the goal, the executor answers with the states s_1..T it observed, final one last
 (or, for a task that tracks them itself, a video: `RealTask.read_video`), and the task scores
 them (`RealTask.score`: by default e = s_T - tau_g, cost = ||e||, the paper's final-state
-error, Sec. 4.2; a hindsight guide's goal is its own outcome). `roll-gc-real` (pixels of a ball tracked in a camera) is one such task;
-examples/throw's ``throw-gc-real`` (a landing distance in metres, with a simulated executor
-beside it) is the template for a lab's own robot (docs/real-systems.md).
+error, Sec. 4.2; a hindsight guide's goal is its own outcome). `roll-gc-real` (pixels of a
+ball tracked in a camera) is one such task; examples/throw's ``throw-gc-real`` (a landing
+distance in metres, with a simulated executor beside it) is the template for a lab's own
+robot (docs/real-systems.md).
 
 A real system is not deterministic (`deterministic = False`): a resumed run takes its
 recorded outcomes as they are and never executes them again, and its episodes run one at a
