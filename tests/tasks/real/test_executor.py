@@ -8,6 +8,7 @@ import json
 import sys
 import textwrap
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -20,15 +21,19 @@ from icpi.tasks.real.executor import (
     ExecutorError,
     ManualExecutor,
     OperatorStopped,
+    StateSpec,
     make_executor,
     request_for,
 )
 from icpi.tasks.real.roll_real import RollRealTask
+from icpi.tasks.real.tracker import BallTracker, track_video
 from icpi.tasks.roll import IMAGE_SIZE
 from icpi.tasks.trajectory import POLICY_SPACE
 
 SIM = f"{sys.executable} -m icpi.tasks.real.executor_sim"
 THETA = np.array([0.1, 0.3, 0.9])
+#: roll-gc-real's states: pixels of its camera's image
+PIXELS = StateSpec.pixels(IMAGE_SIZE)
 
 
 def request(goal=(300.0, 170.0)):
@@ -50,7 +55,7 @@ def twin_final() -> np.ndarray:
 
 
 def test_subprocess_executor_returns_the_twins_states(twin_final: np.ndarray) -> None:
-    executor = CommandExecutor(SIM, image_size=IMAGE_SIZE)
+    executor = CommandExecutor(SIM, state=PIXELS)
     execution = executor.execute(request())
     np.testing.assert_array_equal(execution.states[-1], twin_final)
     assert execution.info["source"] == "states" and execution.times is None
@@ -102,11 +107,37 @@ def test_malformed_replies_are_one_clear_error_naming_the_executor(
 ) -> None:
     body, message = BAD_REPLIES[case]
     command = script(tmp_path, f"import json, sys\nsys.stdin.read()\n{body}\n")
-    executor = CommandExecutor(command, image_size=IMAGE_SIZE)
+    video = partial(track_video, tracker=BallTracker())
+    executor = CommandExecutor(command, state=PIXELS, video=video)
     with pytest.raises(ExecutorError, match=message) as caught:
         executor.execute(request())
     text = str(caught.value)
     assert text.startswith(f"executor {command!r}") and "\n" not in text.strip()
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("{'states': [[1.5, 2]]}", r"states\[0\] must be 1 number\(s\) \[x\]"),
+        ("{'states': [[1.5], [61]]}", r"states\[1\] = \[61.0\] lies outside .*x in \[0, 60\] m"),
+        ("{'video': 'v.avi'}", 'reads no videos: answer {"states"'),
+    ],
+)
+def test_a_task_of_other_states_checks_every_answer_against_its_own(tmp_path, body, message):
+    # a 1-D state in metres (examples/throw's throw-gc-real), no video reader
+    metres = StateSpec(1, "m", ("x",), ((0.0,), (60.0,)))
+    command = script(tmp_path, f"import json, sys\nsys.stdin.read()\nprint(json.dumps({body}))\n")
+    with pytest.raises(ExecutorError, match=message):
+        CommandExecutor(command, state=metres).execute(request(goal=(7.5,)))
+    good = script(tmp_path, "import sys\nsys.stdin.read()\nprint('{\"states\": [[0], [7.25]]}')\n",
+                  "good.py")  # fmt: skip
+    np.testing.assert_array_equal(CommandExecutor(good, state=metres).execute(
+        request(goal=(7.5,))).states, [[0.0], [7.25]])  # fmt: skip
+    typed, shown = io.StringIO("7.5 1\n70\n7.125\n"), io.StringIO()
+    manual = ManualExecutor(input_stream=typed, output_stream=shown, state=metres)
+    np.testing.assert_array_equal(manual.execute(request(goal=(7.5,))).states, [[7.125]])
+    assert "(goal state (7.500))" in shown.getvalue() and "final state 'x'" in shown.getvalue()
+    assert shown.getvalue().count("try again") == 2
 
 
 def test_the_executor_receives_the_request_as_json(tmp_path: Path) -> None:
@@ -161,7 +192,7 @@ def test_bad_executor_commands_are_refused_when_given() -> None:
 def test_manual_operator_is_asked_again_on_bad_input() -> None:
     typed = io.StringIO("I don't know\n12 x\n700 10\n 320.5, 181 \n")
     shown = io.StringIO()
-    executor = ManualExecutor(input_stream=typed, output_stream=shown, image_size=IMAGE_SIZE)
+    executor = ManualExecutor(input_stream=typed, output_stream=shown, state=PIXELS)
     execution = executor.execute(request())
     np.testing.assert_array_equal(execution.states, [[320.5, 181.0]])
     text = shown.getvalue()

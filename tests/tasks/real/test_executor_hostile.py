@@ -43,9 +43,12 @@ from icpi.tasks.real.interrupts import (
 from icpi.tasks.roll import IMAGE_SIZE
 from icpi.tasks.trajectory import POLICY_SPACE
 
+#: roll-gc-real's states: pixels of its camera's image
+PIXELS = ex.StateSpec.pixels(IMAGE_SIZE)
+
 THETA = np.array([0.1, 0.3, 0.9])
 REQUEST = request_for("roll-gc-real", POLICY_SPACE.names, POLICY_SPACE.units, THETA, None)
-EXECUTOR = CommandExecutor(sys.executable, image_size=IMAGE_SIZE)
+EXECUTOR = CommandExecutor(sys.executable, state=PIXELS)
 
 
 def script(tmp_path: Path, body: str, name: str = "executor.py") -> str:
@@ -137,7 +140,7 @@ def test_arbitrary_bytes_from_a_real_process(tmp_path_factory, stdout, stderr):
         """,
     )
     try:
-        CommandExecutor(command, image_size=IMAGE_SIZE, timeout_s=60).execute(REQUEST)
+        CommandExecutor(command, state=PIXELS, timeout_s=60).execute(REQUEST)
     except ExecutorError as exc:
         assert "\n" not in str(exc)
 
@@ -173,7 +176,7 @@ def test_hostile_output_is_one_line_and_says_the_robot_may_have_moved(tmp_path, 
     body, message = HOSTILE[case]
     command = script(tmp_path, f"import sys\nsys.stdin.read()\n{body}\n")
     with pytest.raises(ExecutorError, match=message) as caught:
-        CommandExecutor(command, image_size=IMAGE_SIZE).execute(REQUEST)
+        CommandExecutor(command, state=PIXELS).execute(REQUEST)
     assert "\n" not in str(caught.value) and caught.value.call_state == UNKNOWN
 
 
@@ -187,7 +190,7 @@ def test_non_utf8_bytes_are_replaced_and_a_valid_answer_is_kept(tmp_path):
         sys.stdout.buffer.write(b'{"states": [[10, 20]], "info": {"label": "\\xffok"}}')
         """,
     )
-    execution = CommandExecutor(command, image_size=IMAGE_SIZE).execute(REQUEST)
+    execution = CommandExecutor(command, state=PIXELS).execute(REQUEST)
     assert execution.info["executor_info"] == {"label": "\ufffdok"}
     assert execution.info["executor_stdout_replaced_bytes"] == 1
     np.testing.assert_array_equal(execution.states, [[10.0, 20.0]])

@@ -1,7 +1,12 @@
-"""Executors: how a real system (the user's robot and camera) executes one policy.
+"""Executors: how a real system (the user's robot and its sensors) executes one policy.
 
-A task whose rollouts happen on hardware (`roll-gc-real`) hands each policy to an executor and
-gets back the tracked states. Two kinds, chosen with ``--executor``:
+A task whose rollouts happen on hardware (a `icpi.tasks.real.RealTask`: `roll-gc-real`, a
+lab's own) hands each policy to an executor and gets back the states it observed. What a
+state is, the task declares (`RealTask.state_spec`, a :class:`StateSpec`): `Task.state_dim`
+coordinates in `Task.cost_unit`, named by the spec's short names, optionally inside a box
+(`roll-gc-real`: 2 pixels (u, v) inside its camera's image; examples/throw's
+``throw-gc-real``: 1 coordinate, the ball's distance in metres, between 0 and 60 m). Every
+answer is checked against it. Two kinds of executor, chosen with ``--executor``:
 
 ``--executor "COMMAND"`` (:class:`CommandExecutor`)
     For every rollout icpi starts COMMAND (split like a POSIX shell line, run without a
@@ -11,14 +16,20 @@ gets back the tracked states. Two kinds, chosen with ``--executor``:
          "names": ["angle", "distance", "duration"], "units": ["rad", "m", "s"],
          "goal": [412.0, 188.5]}
 
-    ``goal`` is the episode's goal pixel (u, v), or null when there is none (a hindsight
-    guide: `icpi dataset collect`). The command executes theta and prints exactly one JSON
-    object on stdout (logs go to stderr), either
+    ``task`` names the task (one command may serve several), ``theta`` is the policy to
+    execute (clipped to the bounds; ``names`` and ``units`` are its coordinates'), ``goal``
+    the episode's goal state (`state_dim` numbers in the task's unit), or null when there is
+    none (a hindsight guide: `icpi dataset collect`). The command executes theta and prints
+    exactly one JSON object on stdout (logs go to stderr), either
 
-    * ``{"states": [[u, v], ...]}``: the ball's tracked pixels, the final (rest) one last,
-      optionally with ``"times": [t, ...]``: seconds from the strike, one per state; or
-    * ``{"video": "PATH"}``: a video of the execution from the top-down camera; icpi tracks the
-      ball in every frame itself (`icpi.tasks.real.tracker`), the last frame giving the final state.
+    * ``{"states": [[s_1, ..., s_D], ...]}``: the states it observed, D = `state_dim`
+      numbers each, the final one last (`roll-gc-real`: ``[[u, v], ...]``, the ball's tracked
+      pixels, the rest one last), optionally with ``"times": [t, ...]``: seconds from the
+      start, one per state; or
+    * ``{"video": "PATH"}``, for a task that reads videos itself (`RealTask.video_reader`;
+      `roll-gc-real`: a video from the top-down camera, in whose every frame icpi tracks the
+      ball, `icpi.tasks.real.tracker`, the last frame giving the final state). A task without
+      a video reader refuses this answer by name.
 
     An optional ``"info": {...}`` object is kept with the rollout (up to `MAX_INFO_BYTES` of
     JSON; a larger one is replaced by a note, the execution is kept). The command must exit
@@ -38,9 +49,9 @@ gets back the tracked states. Two kinds, chosen with ``--executor``:
       `MAX_REPLY_BYTES`; more stops the command. The answer is parsed as JSON nested at
       most `MAX_JSON_DEPTH` levels, with no number longer than `MAX_NUMBER_CHARS`
       characters (checked before any conversion); NaN and infinities are refused by name.
-      Anything else that is not one answer above (unknown keys, a wrong shape, a pixel
-      outside the image, a video that cannot be tracked) is one :class:`ExecutorError` line
-      naming the command and quoting what it returned.
+      Anything else that is not one answer above (unknown keys, a state of another
+      dimension, a state outside the task's box, a video that cannot be read) is one
+      :class:`ExecutorError` line naming the command and quoting what it returned.
     * *Processes.* The command runs under a guard (`icpi.tasks.real.guard`) in a process
       group of its own. When the command exits, whatever it left running in its group (a
       helper that still holds stdout) gets SIGTERM and, `STOP_GRACE_S` later, SIGKILL, and
@@ -60,15 +71,16 @@ gets back the tracked states. Two kinds, chosen with ``--executor``:
     asking (``--reexecute-unfinished`` / ``--skip-unfinished``).
 
 ``--executor manual`` (:class:`ManualExecutor`)
-    icpi prints theta and asks the operator for the ball's final pixel "u v" (also "u,v"),
-    asking again on bad input; end of input raises :class:`OperatorStopped`, which stops a
-    run cleanly: everything recorded so far is kept and the same command resumes.
+    icpi prints theta and asks the operator for the final state, its coordinates separated
+    by spaces or commas (`roll-gc-real`: the ball's final pixel "u v"), asking again on bad
+    input; end of input raises :class:`OperatorStopped`, which stops a run cleanly:
+    everything recorded so far is kept and the same command resumes.
 
 Both errors are deliberately not :class:`~icpi.errors.SimulationError`: a run records a
 SimulationError as the policy's failed rollout and ends its episode, while a broken executor
 says nothing about the policy. They stop the run instead; a rerun resumes at that rollout.
 `python -m icpi.tasks.real.executor_sim` is an executor that simulates with `roll-gc`, for trying
-the hardware path without hardware.
+the hardware path without hardware (examples/throw has one for ``throw-gc-real``).
 """
 
 from __future__ import annotations
@@ -85,7 +97,7 @@ import subprocess
 import sys
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -96,7 +108,7 @@ import numpy as np
 from icpi.errors import IcpiError, InputError
 from icpi.tasks.real import guard
 from icpi.tasks.real.interrupts import Interrupted, interruptible
-from icpi.tasks.real.tracker import BallTracker, TrackingError, track_video
+from icpi.tasks.real.tracker import TrackedVideo, TrackingError
 
 #: seconds a command executor may take for one rollout (``--executor-timeout``)
 DEFAULT_TIMEOUT_S = 120.0
@@ -155,8 +167,9 @@ class ExecutionRequest:
     theta: tuple[float, ...]
     names: tuple[str, ...]
     units: tuple[str, ...]
-    #: the episode's goal pixel (u, v), or None (a hindsight guide)
-    goal: tuple[float, float] | None
+    #: the episode's goal state (`state_dim` coordinates, task units), or None (a hindsight
+    #: guide)
+    goal: tuple[float, ...] | None
 
     def as_json(self) -> dict[str, Any]:
         return {
@@ -170,7 +183,8 @@ class ExecutionRequest:
 
 @dataclass
 class Execution:
-    """What an executor returned: tracked states (T x 2 pixels, final last) and metadata."""
+    """What an executor returned: the observed states (T x `state_dim`, task units, final
+    last) and metadata."""
 
     states: np.ndarray
     #: seconds of each state from the start (a video's frame times), or None if not given
@@ -199,41 +213,123 @@ def _is_number(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def check_pixels(
-    value: object, where: str, image_size: tuple[int, int] | None = None
-) -> np.ndarray:
-    """`value` as a (T >= 1, 2) array of finite pixels inside the image; ExecutorError naming
-    `where` and the offending entry otherwise."""
-    if not isinstance(value, list) or not value:
-        raise ExecutorError(
-            f"{where}: 'states' must be a non-empty list of [u, v] pixel pairs, "
-            f"got {_quote(_json(value))}"
-        )
-    rows = []
-    for i, pair in enumerate(value):
-        if not isinstance(pair, list) or len(pair) != 2 or not all(map(_is_number, pair)):
+#: what reads an executor's ``{"video": PATH}`` answer into states (`RealTask.video_reader`)
+VideoReader = Callable[[Path], TrackedVideo]
+
+
+@dataclass(frozen=True)
+class StateSpec:
+    """What a real task's state is: `dim` coordinates in `unit`, called `names` in messages,
+    optionally inside the box `bounds` -- what its executor's answers (and an operator's
+    input) must hold, checked on every one (`RealTask.state_spec`)."""
+
+    dim: int
+    unit: str
+    #: short names of the coordinates, in messages and the manual prompt ("u", "v"; "x")
+    names: tuple[str, ...]
+    #: the box every state lies in, (lowest corner, highest corner) in `unit`; None: any
+    #: finite state
+    bounds: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    #: what the box is, in messages ("the 640x360 image")
+    region: str = "the task's states"
+    #: what a state is called when the operator is asked for one ("pixel")
+    noun: str = "state"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.dim, bool) or not isinstance(self.dim, int) or self.dim < 1:
+            raise InputError(f"a state has 1 or more coordinates, got dim={self.dim!r}")
+        if len(self.names) != self.dim:
+            raise InputError(f"a {self.dim}-D state needs {self.dim} names, got {self.names!r}")
+        if self.bounds is not None:
+            low, high = (np.asarray(c, dtype=float) for c in self.bounds)
+            if low.shape != (self.dim,) or high.shape != (self.dim,) or np.any(low >= high):
+                raise InputError(
+                    f"state bounds must be (low, high) corners of {self.dim} numbers with low < "
+                    f"high, got {self.bounds!r}"
+                )
+
+    @classmethod
+    def pixels(cls, image_size: tuple[int, int], names: tuple[str, str] = ("u", "v")) -> StateSpec:
+        """A pixel (u, v) inside a `image_size` = (width, height) image: u in
+        [-0.5, width - 0.5], v in [-0.5, height - 0.5] (pixel centres are integers)."""
+        width, height = int(image_size[0]), int(image_size[1])
+        return cls(2, "px", tuple(names), ((-0.5, -0.5), (width - 0.5, height - 0.5)),
+                   f"the {width}x{height} image", "pixel")  # fmt: skip
+
+    @classmethod
+    def of(cls, dim: int) -> StateSpec:
+        """Any finite state of `dim` coordinates (an executor made without its task's spec)."""
+        names = ("x", "y", "z")[:dim] if dim <= 3 else tuple(f"s{i}" for i in range(dim))
+        return cls(dim, "", names)
+
+    @property
+    def row(self) -> str:
+        """One state as a message describes it: "a pair of numbers [u, v]"."""
+        count = "a pair of numbers" if self.dim == 2 else f"{self.dim} number(s)"
+        return f"{count} [{', '.join(self.names)}]"
+
+    def outside(self, state: np.ndarray) -> str | None:
+        """Why `state` lies outside the box (a message's end), or None if it lies inside."""
+        if self.bounds is None:
+            return None
+        low, high = (np.asarray(c, dtype=float) for c in self.bounds)
+        if np.all(state >= low) and np.all(state <= high):
+            return None
+        ranges = ", ".join(f"{n} in [{lo:g}, {hi:g}]" for n, lo, hi in
+                           zip(self.names, low, high, strict=True))  # fmt: skip
+        return f"lies outside {self.region} ({ranges} {self.unit})".rstrip()
+
+    def check(self, value: object, where: str) -> np.ndarray:
+        """`value` as a (T >= 1, dim) array of finite states inside the box; ExecutorError
+        naming `where` and the offending entry otherwise."""
+        if not isinstance(value, list) or not value:
             raise ExecutorError(
-                f"{where}: states[{i}] must be a pair of numbers [u, v], got {_quote(_json(pair))}"
+                f"{where}: 'states' must be a non-empty list of states, each {self.row}, "
+                f"got {_quote(_json(value))}"
             )
-        if not all(math.isfinite(v) for v in pair):
-            raise ExecutorError(f"{where}: states[{i}] is not finite: {pair}")
-        rows.append([float(pair[0]), float(pair[1])])
-    states = np.array(rows)
-    if image_size is not None:
-        width, height = image_size
-        outside = (
-            (states[:, 0] < -0.5)
-            | (states[:, 0] > width - 0.5)
-            | (states[:, 1] < -0.5)
-            | (states[:, 1] > height - 0.5)
-        )
-        if np.any(outside):
-            i = int(np.argmax(outside))
-            raise ExecutorError(
-                f"{where}: states[{i}] = {rows[i]} lies outside the {width}x{height} image "
-                f"(u in [0, {width - 1}], v in [0, {height - 1}] pixels)"
+        rows = []
+        for i, state in enumerate(value):
+            if (
+                not isinstance(state, list)
+                or len(state) != self.dim
+                or not all(map(_is_number, state))
+            ):
+                raise ExecutorError(
+                    f"{where}: states[{i}] must be {self.row}, got {_quote(_json(state))}"
+                )
+            if not all(math.isfinite(v) for v in state):
+                raise ExecutorError(f"{where}: states[{i}] is not finite: {state}")
+            rows.append([float(v) for v in state])
+        states = np.array(rows)
+        for i, state in enumerate(states):
+            why = self.outside(state)
+            if why is not None:
+                raise ExecutorError(f"{where}: states[{i}] = {rows[i]} {why}")
+        return states
+
+    def parse(self, text: str) -> np.ndarray:
+        """An operator's "s_1 s_2 ..." (spaces or commas) as one state; InputError naming the
+        text if it is not `dim` finite numbers inside the box."""
+        parts = text.replace(",", " ").split()
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            values = []
+        if len(values) != self.dim or not all(math.isfinite(v) for v in values):
+            wanted = "two numbers" if self.dim == 2 else f"{self.dim} number(s)"
+            raise InputError(
+                f"{text.strip()!r} is not a {self.noun}: give {wanted} '{' '.join(self.names)}'"
             )
-    return states
+        state = np.array(values)
+        why = self.outside(state)
+        if why is not None:
+            raise InputError(f"{text.strip()!r} {why}")
+        return state
+
+    def show(self, state: Sequence[float]) -> str:
+        """A state for the operator: "(300.0, 170.0)" (pixels to 0.1, other units to 0.001)."""
+        digits = 1 if self.unit == "px" else 3
+        return "(" + ", ".join(f"{float(v):.{digits}f}" for v in state) + ")"
 
 
 def check_times(value: object, count: int, where: str) -> np.ndarray | None:
@@ -474,15 +570,18 @@ class Executor(ABC):
 
 
 class CommandExecutor(Executor):
-    """Runs a command per rollout: JSON request on stdin, JSON states or video on stdout."""
+    """Runs a command per rollout: JSON request on stdin, JSON states or video on stdout.
+
+    `state` is what each answer's states must be (the task's `StateSpec`; None: any finite
+    states of one dimension); `video` reads a ``{"video": PATH}`` answer (None: refused)."""
 
     def __init__(
         self,
         command: str,
         *,
         timeout_s: float = DEFAULT_TIMEOUT_S,
-        image_size: tuple[int, int] | None = None,
-        tracker: BallTracker | None = None,
+        state: StateSpec | None = None,
+        video: VideoReader | None = None,
     ) -> None:
         try:
             argv = shlex.split(command)
@@ -502,8 +601,8 @@ class CommandExecutor(Executor):
         self.spec = command
         self.argv = argv
         self.timeout_s = float(timeout_s)
-        self.image_size = image_size
-        self.tracker = tracker or BallTracker()
+        self.state = state
+        self.video = video
 
     @property
     def where(self) -> str:
@@ -615,17 +714,21 @@ class CommandExecutor(Executor):
         if "info" in reply:
             info["executor_info"] = bounded_info(reply["info"])
         if "states" in reply:
-            states = check_pixels(reply["states"], where, self.image_size)
+            states = self.spec_for(reply["states"]).check(reply["states"], where)
             times = check_times(reply.get("times"), len(states), where)
             return Execution(states=states, times=times, info=info | {"source": "states"})
         path = Path(reply["video"])
+        if self.video is None:
+            raise ExecutorError(
+                f"{where} returned video {_quote(str(path))}, but this task reads no videos: "
+                'answer {"states": [...]} instead'
+            )
         try:
-            video = track_video(path, self.tracker)
+            video = self.video(path)
         except (TrackingError, OSError, ValueError) as exc:
             raise ExecutorError(f"{where} returned video {_quote(str(path))}: {exc}") from exc
-        states = check_pixels(
-            video.states.tolist(), f"{where}, video {_quote(str(path))}", self.image_size
-        )
+        where_video = f"{where}, video {_quote(str(path))}"
+        states = self.spec_for(video.states.tolist()).check(video.states.tolist(), where_video)
         info |= {
             "source": "video",
             "video": str(path),
@@ -634,9 +737,18 @@ class CommandExecutor(Executor):
         }
         return Execution(states=states, times=video.times, info=info)
 
+    def spec_for(self, states: object) -> StateSpec:
+        """The spec an answer's states are checked against: the task's, else any finite
+        states of the first state's dimension."""
+        if self.state is not None:
+            return self.state
+        first = states[0] if isinstance(states, list) and states else None
+        return StateSpec.of(len(first) if isinstance(first, list) and first else 1)
+
 
 class ManualExecutor(Executor):
-    """Asks the operator: prints theta, reads the ball's final pixel "u v" from the input."""
+    """Asks the operator: prints theta, reads the final state (`roll-gc-real`: the ball's
+    final pixel "u v") from the input."""
 
     spec = MANUAL
 
@@ -645,11 +757,11 @@ class ManualExecutor(Executor):
         *,
         input_stream: IO[str] | None = None,
         output_stream: IO[str] | None = None,
-        image_size: tuple[int, int] | None = None,
+        state: StateSpec | None = None,
     ) -> None:
         self.input = input_stream
         self.output = output_stream
-        self.image_size = image_size
+        self.state = state
 
     def _say(self, text: str) -> None:
         stream = self.output if self.output is not None else sys.stdout
@@ -657,15 +769,18 @@ class ManualExecutor(Executor):
         stream.flush()
 
     def execute(self, request: ExecutionRequest) -> Execution:
+        spec = self.state
+        if spec is None:
+            spec = StateSpec.of(len(request.goal) if request.goal is not None else 2)
         policy = ", ".join(
             f"{n} = {v:.4f} {u}"
             for n, v, u in zip(request.names, request.theta, request.units, strict=True)
         )
-        goal = "none" if request.goal is None else f"({request.goal[0]:.1f}, {request.goal[1]:.1f})"
-        self._say(f"execute {request.task}: {policy} (goal pixel {goal})\n")
+        goal = "none" if request.goal is None else spec.show(request.goal)
+        self._say(f"execute {request.task}: {policy} (goal {spec.noun} {goal})\n")
         stream = self.input if self.input is not None else sys.stdin
         while True:
-            self._say("final ball pixel 'u v': ")
+            self._say(f"final {spec.noun} '{' '.join(spec.names)}': ")
             try:
                 with interruptible():
                     line = stream.readline()
@@ -683,45 +798,25 @@ class ManualExecutor(Executor):
                     "of it was recorded (run the same command again to resume)"
                 )
             try:
-                pixel = parse_pixel(line, self.image_size)
+                state = spec.parse(line)
             except InputError as exc:
                 self._say(f"{exc}; try again\n")
                 continue
-            return Execution(states=pixel[None, :], times=None, info={"source": "manual"})
-
-
-def parse_pixel(text: str, image_size: tuple[int, int] | None = None) -> np.ndarray:
-    """ "u v" or "u,v" -> array([u, v]); InputError naming the text if it is not two finite
-    numbers inside the image."""
-    parts = text.replace(",", " ").split()
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) != 2 or not all(math.isfinite(v) for v in values):
-        raise InputError(f"{text.strip()!r} is not a pixel: give two numbers 'u v'")
-    pixel = np.array(values)
-    if image_size is not None:
-        width, height = image_size
-        if not (-0.5 <= pixel[0] <= width - 0.5 and -0.5 <= pixel[1] <= height - 0.5):
-            raise InputError(
-                f"{text.strip()!r} lies outside the {width}x{height} image (u in "
-                f"[0, {width - 1}], v in [0, {height - 1}])"
-            )
-    return pixel
+            return Execution(states=state[None, :], times=None, info={"source": "manual"})
 
 
 def make_executor(
     spec: str,
     *,
     timeout_s: float = DEFAULT_TIMEOUT_S,
-    image_size: tuple[int, int] | None = None,
-    tracker: BallTracker | None = None,
+    state: StateSpec | None = None,
+    video: VideoReader | None = None,
 ) -> Executor:
-    """The executor named by ``--executor``: "manual" or a command line."""
+    """The executor named by ``--executor``: "manual" or a command line, for states of
+    `state` (the task's) and, for a command, videos read by `video` (None: refused)."""
     if spec.strip() == MANUAL:
-        return ManualExecutor(image_size=image_size)
-    return CommandExecutor(spec, timeout_s=timeout_s, image_size=image_size, tracker=tracker)
+        return ManualExecutor(state=state)
+    return CommandExecutor(spec, timeout_s=timeout_s, state=state, video=video)
 
 
 def request_for(
@@ -731,11 +826,11 @@ def request_for(
     theta: np.ndarray,
     goal: np.ndarray | None,
 ) -> ExecutionRequest:
-    """The request of one rollout of `theta` (task units) towards `goal` (pixels or None)."""
+    """The request of one rollout of `theta` (task units) towards `goal` (a state, or None)."""
     return ExecutionRequest(
         task=task_name,
         theta=tuple(float(v) for v in theta),
         names=tuple(names),
         units=tuple(units),
-        goal=None if goal is None else (float(goal[0]), float(goal[1])),
+        goal=None if goal is None else tuple(float(v) for v in np.ravel(goal)),
     )

@@ -14,19 +14,14 @@ recorded outcomes as they are and never executes them again on the hardware.
 
 from __future__ import annotations
 
-import time
+from functools import partial
 
 import numpy as np
 
-from icpi.tasks.base import Rollout, Task, TaskInstance, check_seed
-from icpi.tasks.real.executor import (
-    NOT_STARTED,
-    Executor,
-    ExecutorError,
-    make_executor,
-    request_for,
-)
-from icpi.tasks.real.tracker import BallTracker
+from icpi.tasks.base import check_seed
+from icpi.tasks.real.executor import Executor, StateSpec, VideoReader
+from icpi.tasks.real.task import RealInstance, RealTask
+from icpi.tasks.real.tracker import BallTracker, track_video
 from icpi.tasks.roll import (
     GOAL_HIGH,
     GOAL_LOW,
@@ -34,48 +29,13 @@ from icpi.tasks.roll import (
     RollGoalTask,
     check_pixel_goal,
     describe,
-    finish_rollout,
 )
 from icpi.tasks.trajectory import POLICY_SPACE, THETA_0
 
 VERSION = "roll-real-1: executor protocol 1 (JSON theta in; tracked pixels or a video out)"
 
 
-class RollRealInstance(TaskInstance):
-    """One goal of `roll-gc-real`: each rollout is one execution by the task's executor."""
-
-    def __init__(self, task: RollRealTask, seed: int, goal: np.ndarray | None) -> None:
-        self.task = task
-        self.seed = seed
-        self.goal = None if goal is None else np.asarray(goal, dtype=float)
-        self.tau = {} if goal is None else {"goal_u": float(goal[0]), "goal_v": float(goal[1])}
-
-    def rollout(self, theta: object) -> Rollout:
-        requested, clipped, was_clipped = self.task.space.check(theta)
-        executor = self.task.executor
-        if executor is None:
-            raise ExecutorError(
-                f"task {self.task.name!r} executes its rollouts on your robot: give --executor "
-                "COMMAND (see `icpi.tasks.real.executor`) or --executor manual",
-                NOT_STARTED,
-            )
-        space = self.task.space
-        request = request_for(self.task.name, space.names, space.units, clipped, self.goal)
-        started = time.perf_counter()
-        execution = executor.execute(request)
-        info = {"wall_time_s": time.perf_counter() - started, **execution.info}
-        times = execution.times
-        if times is None:
-            # the executor did not time its states: their order is all there is
-            times = np.arange(len(execution.states), dtype=float)
-            info["times"] = "state index: the executor gave no times"
-        return finish_rollout(self, requested, clipped, was_clipped, execution.states, times, info)
-
-    def __repr__(self) -> str:
-        return f"RollRealInstance(seed={self.seed}, goal={self.tau})"
-
-
-class RollRealTask(Task):
+class RollRealTask(RealTask):
     """`roll-gc-real` (paper Sec. 3.1.5): strike a real cue ball to a goal pixel.
 
     ## Description
@@ -105,6 +65,10 @@ class RollRealTask(Task):
     ## Determinism
     `deterministic = False`: runs resume from their records without re-executing them.
 
+    ## Template
+    One instance of `icpi.tasks.real.RealTask`: its state spec is `StateSpec.pixels` of
+    `image_size`, its video reader the twin camera's ball tracker.
+
     ## Version history
     - roll-real-1: executor protocol 1 (`icpi.tasks.real.executor`).
     """
@@ -116,10 +80,9 @@ class RollRealTask(Task):
     theta_0 = THETA_0
     state_dim = 2
     state_labels = ("u (image right)", "v (image down)")
+    state_names = ("u", "v")
     version = VERSION
     cost_unit = "px"
-    deterministic = False
-    dataset_builder = "hindsight"
     goal_region = RollGoalTask.goal_region
 
     def __init__(
@@ -134,11 +97,22 @@ class RollRealTask(Task):
         self.fixed_goal = None if goal is None else check_pixel_goal(goal, self.image_size)
         self._start_pixel = None if start_pixel is None else np.asarray(start_pixel, float)
         self.executor = executor
+        self.tracker: BallTracker | None = None
 
     @property
     def error_bound(self) -> float:
         """Pixels: no error can exceed the image."""
         return float(max(self.image_size))
+
+    @property
+    def state_spec(self) -> StateSpec:
+        """A pixel (u, v) inside the camera's `image_size` image."""
+        return StateSpec.pixels(self.image_size, self.state_names)
+
+    @property
+    def state_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The image, pixels (see `StateSpec.pixels`)."""
+        return self.state_spec.bounds
 
     def attach(
         self, spec: str, *, timeout_s: float | None = None, tracker: BallTracker | None = None
@@ -146,11 +120,15 @@ class RollRealTask(Task):
         """Attach the executor named by `spec` ("manual" or a command line). Videos are
         tracked with `tracker`, by default the simulated twin's (its camera's ball size,
         threshold and playing-surface region; a camera set up like it needs no other)."""
-        kwargs = {} if timeout_s is None else {"timeout_s": timeout_s}
-        if tracker is None:
-            tracker = RollGoalTask().simulation().tracker
-        self.executor = make_executor(spec, image_size=self.image_size, tracker=tracker, **kwargs)
-        return self.executor
+        self.tracker = tracker
+        return super().attach(spec, timeout_s=timeout_s)
+
+    def video_reader(self) -> VideoReader:
+        """The ball tracked in every frame (`icpi.tasks.real.tracker.track_video`), with the
+        tracker given to `attach`, else the simulated twin's."""
+        if self.tracker is None:
+            self.tracker = RollGoalTask().simulation().tracker
+        return partial(track_video, tracker=self.tracker)
 
     @property
     def start_pixel(self) -> np.ndarray:
@@ -163,17 +141,19 @@ class RollRealTask(Task):
         goal = check_pixel_goal(goal, self.image_size)
         return describe(self.start_pixel, goal, *self.image_size)
 
-    def sample(self, seed: int) -> RollRealInstance:
+    def check_goal(self, goal: object) -> np.ndarray:
+        """A goal pixel (u, v) inside the image."""
+        return check_pixel_goal(goal, self.image_size)
+
+    def goal_tau(self, goal: np.ndarray | None) -> dict[str, float]:
+        return {} if goal is None else {"goal_u": float(goal[0]), "goal_v": float(goal[1])}
+
+    def sample(self, seed: int) -> RealInstance:
         seed = check_seed(seed)
         if self.fixed_goal is not None:
             return self.instance(self.fixed_goal, seed=seed)
         rng = np.random.default_rng(seed)
         return self.instance(rng.uniform(GOAL_LOW, GOAL_HIGH), seed=seed)
-
-    def instance(self, goal: np.ndarray | None, *, seed: int = 0) -> RollRealInstance:
-        """An instance with an explicit goal pixel (u, v), or None (a hindsight guide)."""
-        checked = None if goal is None else check_pixel_goal(goal, self.image_size)
-        return RollRealInstance(self, check_seed(seed), checked)
 
 
 #: the tasks of this module, registered by `icpi.tasks.registry` (names and tags: class attributes)
