@@ -133,3 +133,53 @@ def test_the_example_passes_gymnasiums_env_checker(monkeypatch):
         assert obs.shape == (1,) and info["theta_0_rollout"]["states"].shape[1] == 1
     finally:
         gymnasium.registry.pop("icpi/ThrowGC-v1", None)
+
+
+def test_the_real_template_collects_and_improves_through_its_simulated_executor(site, tmp_path):
+    """throw-gc-real (a RealTask: 1-D state in metres) on every real-system command, its
+    executor the example's simulation, every call journalled by icpi (intent, then outcome)."""
+    from icpi.data import load
+
+    executor = f"{sys.executable} -m icpi_throw.executor_sim --drag 0.01 --wind -1"
+    assert "throw-gc-real: version throw-real-1" in icpi(site, "tasks", cwd=tmp_path).stdout
+    check = icpi(site, "tasks", "--check", "throw-gc-real", cwd=tmp_path).stdout
+    assert check.startswith("throw-gc-real: ok: every required member is declared")
+
+    collected = icpi(site, "dataset", "collect", "--task", "throw-gc-real", "--executor",
+                     executor, "--guides", "2", "--alternatives", "2", "--out", "real.npz",
+                     cwd=tmp_path).stdout  # fmt: skip
+    assert "2 guides x 2 alternatives = 6 executions" in collected
+    assert "4 examples (6 executed now, 0 from the journal)" in collected
+    journal = [json.loads(line) for line in (tmp_path / "real.npz.journal.jsonl").open()]
+    kinds = [e["kind"] for e in journal]
+    assert kinds == ["header"] + ["intent", "guide"] + ["intent", "alternative"] * 2 + [
+        "intent", "guide"] + ["intent", "alternative"] * 2  # fmt: skip
+    data = load(tmp_path / "real.npz")
+    assert len(data) == 4 and all(np.asarray(s).shape[1] == 1 for s in data.states)
+    for i in range(4):  # each alternative's error towards its guide's landing point
+        assert data.error[i][0] == pytest.approx(data.states[i][-1][0] - data.goal[i][0])
+
+    args = ("improve", "--task", "throw-gc-real", "--executor", executor, "--goal", "7.5",
+            "--method", "knn-5", "--dataset", "real.npz", "--iterations", "2", "--out",
+            "live")  # fmt: skip
+    live = icpi(site, *args, cwd=tmp_path).stdout
+    assert "iteration  0: theta (0.6000 rad, 8.0000 m/s)  state (" in live
+    results, calls = tmp_path / "live" / "results.jsonl", tmp_path / "live" / "executions.jsonl"
+    records = [json.loads(line) for line in results.read_text().splitlines()]
+    assert [r["goal"] for r in records] == [[7.5]] * 3
+    assert all(len(r["states"][0]) == 1 and r["cost"] == abs(r["error"][0]) for r in records)
+    journalled = calls.read_text()
+    assert [json.loads(line)["event"] for line in journalled.splitlines()] == [
+        "intent", "outcome"] * 3  # fmt: skip
+    # icpi stopped after the last outcome was journalled, before its record was written: the
+    # resume writes that record from the journal and executes nothing
+    results.write_text("".join(line + "\n" for line in results.read_text().splitlines()[:2]))
+    resumed = icpi(site, *args, cwd=tmp_path).stdout
+    assert "resuming: 2 iteration(s) recorded" in resumed
+    again = [json.loads(line) for line in results.read_text().splitlines()]
+
+    def outcome(record: dict) -> dict:  # a record but its timing fields
+        return {k: v for k, v in record.items() if k not in ("time", "rollout_s")}
+
+    assert list(map(outcome, again)) == list(map(outcome, records))
+    assert calls.read_text() == journalled
