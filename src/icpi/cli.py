@@ -114,8 +114,8 @@ PricesFile = Annotated[Path | None, Opt("--prices", help="A .toml or .json file 
     "[MODEL] input = IN, output = OUT (dollars per million tokens).")]
 QueryLatency = Annotated[float | None, Opt(help="--dry-run: seconds one endpoint query takes "
     "(default 1.5, a guess).")]
-ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
-    '"COMMAND" that executes a rollout, or manual.')]
+ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real, "
+    'or your own RealTask): "COMMAND" that executes a rollout, or manual.')]
 # report, figure qualitative
 ReportOut = Annotated[Path | None, Opt(help="Where to save table and plot (default: the run "
     "folder).")]
@@ -619,7 +619,7 @@ def dataset_show_command(path: DatasetPath = None, task: ShowTask = None) -> Non
 
 @app.command("improve")
 def improve_command(
-    task: Annotated[str, Opt("--task", "-t", help="Task (e.g. roll-gc-real).")],
+    task: Annotated[str, Opt("--task", "-t", help="Task (e.g. roll-gc-real, or MODULE:NAME).")],
     method: Annotated[str, Opt("--method", "-m", help="Method (e.g. lin-knn-20).")],
     goal: Goal = None,
     iterations: Annotated[int, Opt(help="Iterations K after theta_0.")] = 10,
@@ -658,7 +658,9 @@ def improve_command(
 
 @dataset_app.command("collect")
 def dataset_collect_command(
-    task: Annotated[str, Opt("--task", "-t", help="A real task (roll-gc-real).")],
+    task: Annotated[
+        str, Opt("--task", "-t", help="A real task (roll-gc-real, or your own RealTask).")
+    ],
     executor: CollectExecutor,
     out: Annotated[Path, Opt(help="The dataset file (.npz) to write at the end.")],
     guides: Annotated[int, Opt(help="Guiding executions G.")] = 30,

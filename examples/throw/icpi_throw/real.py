@@ -30,6 +30,7 @@ class ThrowRealTask(RealTask):
     theta_0 = THETA_0
     error_bound = 60.0  # m: no landing on the field is further from a goal
     state_dim = 1
+    cost_unit = "m"
     state_labels = ThrowTask.state_labels
     state_names = ("x",)
     state_bounds = ((0.0,), (60.0,))

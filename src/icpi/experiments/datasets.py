@@ -267,7 +267,8 @@ def prepare_collection(
     if task.deterministic:
         raise InputError(
             f"task {task.name!r} is simulated: build its dataset with `icpi dataset build "
-            f"--task {task.name}`; `collect` is for real tasks (roll-gc-real)"
+            f"--task {task.name}`; `collect` is for real tasks (roll-gc-real, or your own: "
+            "docs/real-systems.md)"
         )
     attach_executors([task], executor, executor_timeout)
     settings = hindsight.HindsightSettings(

@@ -309,8 +309,8 @@ def attach_executors(
         return
     if not real:
         raise InputError(
-            f"--executor is for real tasks (roll-gc-real); {', '.join(t.name for t in tasks)} "
-            "are simulated"
+            "--executor is for real tasks (deterministic = False: roll-gc-real, or your own, "
+            f"docs/real-systems.md); {', '.join(t.name for t in tasks)} are simulated"
         )
     for task in real:
         task.attach(spec, timeout_s=timeout_s)
