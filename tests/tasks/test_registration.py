@@ -43,11 +43,13 @@ def test_the_tags_say_what_the_task_is(name):
 
 
 def test_tags_select_tasks_as_the_presets_read_them():
+    def builtin(*tags: str) -> list[str]:  # an installed plugin's tasks may carry them too
+        return [n for n in icpi.tasks.names(*tags) if icpi.tasks.spec(n).source.kind == "builtin"]
+
     assert icpi.tasks.names("paper", "simulated") == PAPER_ORDER[:-1]
     assert icpi.tasks.names("quickstart") == ["slide", "slide-gc"]
-    assert icpi.tasks.names("real") == ["roll-gc-real"]
-    assert icpi.tasks.names("goal-conditioned", "simulated") == ["slide-gc", "rope-swing-gc",
-                                                                 "roll-gc"]  # fmt: skip
+    assert builtin("real") == ["roll-gc-real"]
+    assert builtin("goal-conditioned", "simulated") == ["slide-gc", "rope-swing-gc", "roll-gc"]
     assert icpi.tasks.names("no-such-tag") == []
 
 

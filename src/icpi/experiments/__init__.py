@@ -16,7 +16,9 @@ benchmark's settings from the command line's values: presets, defaults, resume),
 :mod:`~icpi.experiments.stops` (how a run that stops part-way is reported),
 :mod:`~icpi.experiments.estimate` and :mod:`~icpi.experiments.dry_run` (what a run will
 cost), :mod:`~icpi.experiments.improve` (one live episode) and
-:mod:`~icpi.experiments.datasets` (building or collecting a task's dataset). Reading a run
+:mod:`~icpi.experiments.datasets` (building or collecting a task's dataset) and
+:mod:`~icpi.experiments.frames` (a run's records as pandas DataFrames: `load`,
+`load_attempts`). Reading a run
 back (tables, plots, figures) is :mod:`icpi.report`.
 """
 
@@ -32,6 +34,7 @@ from icpi.experiments.datasets import (
 from icpi.experiments.dry_run import DryRun, estimate_run
 from icpi.experiments.episodes import ResumeError, RunningEpisode
 from icpi.experiments.executions import UnfinishedCallError, unfinished_policy
+from icpi.experiments.frames import PandasMissing, load, load_attempts
 from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
 from icpi.experiments.locks import LockedError
 from icpi.experiments.plans import (
@@ -73,7 +76,13 @@ from icpi.experiments.stops import (
     collection_stops,
     episode_stops,
 )
-from icpi.experiments.store import StoreError, new_run_folder, read_config, read_results
+from icpi.experiments.store import (
+    StoreError,
+    count_records,
+    new_run_folder,
+    read_config,
+    read_results,
+)
 
 __all__ = [
     "BenchmarkProgress",
@@ -83,6 +92,7 @@ __all__ = [
     "EpisodeJob",
     "FixedGoalTask",
     "LiveEpisode",
+    "PandasMissing",
     "LockedError",
     "PlanRequest",
     "Pool",
@@ -113,11 +123,14 @@ __all__ = [
     "collect_dataset",
     "collection_printer",
     "collection_stops",
+    "count_records",
     "episode_stops",
     "estimate_run",
     "gather_prices",
     "goal_region",
     "improve_plan",
+    "load",
+    "load_attempts",
     "make_config",
     "model_options",
     "models_in_use",

@@ -57,6 +57,7 @@ class FixedGoalTask(Task):
     deterministic = property(lambda self: self.inner.deterministic)
     outcome_tolerance = property(lambda self: self.inner.outcome_tolerance)
     camera = property(lambda self: self.inner.camera)
+    fit_camera = property(lambda self: self.inner.fit_camera)
     state_labels = property(lambda self: self.inner.state_labels)
     dataset_builder = property(lambda self: self.inner.dataset_builder)
     goal_region = property(lambda self: self.inner.goal_region)

@@ -47,7 +47,9 @@ from icpi.errors import InputError
 from icpi.experiments.episodes import ResumeError, check_reexecution
 from icpi.experiments.store import to_jsonable
 from icpi.report.plot import save_figure
-from icpi.report.summary import Run, load_run, model_label, run_models
+from icpi.report.style import check_format, figure_path
+from icpi.report.summary import Run, display_name, load_run, run_models
+from icpi.tasks.render import GOAL_COLOR
 
 #: (frame times s, frames (H, W, 3) uint8) of `n` key frames of the rollout of `theta` on
 #: `instance`
@@ -192,9 +194,11 @@ def key_frame_times(rollout: Any, n: int) -> np.ndarray:
 def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, list]:
     """`n` key frames of the rollout of `theta`, evenly spaced in time, from the task's
     recording of it (`TaskInstance.record`: the compiled model and its full-physics states)
-    rendered with ``icpi.tasks.render`` from the recording's camera."""
+    rendered with ``icpi.tasks.render`` from the recording's camera, aimed at what the key
+    frames show and the goal where the task allows it (`Task.fit_camera`), with the goal
+    drawn (`TaskInstance.goal_marker`)."""
     from icpi.tasks import TaskError
-    from icpi.tasks.render import Renderer
+    from icpi.tasks.render import Renderer, fit_view
 
     try:
         recording = instance.record(theta)
@@ -204,15 +208,30 @@ def _task_frames(instance: Any, theta: np.ndarray, n: int) -> tuple[np.ndarray, 
     keys = key_frame_times(recording.rollout, n)
     picks = np.unique([int(np.argmin(np.abs(times - t))) for t in keys])
     width, height = FRAME_SIZE
+    goal = recording.goal
+    view: Any = recording.camera
+    if recording.fit_camera:
+        at = None if goal is None else goal.position
+        view = fit_view(recording.model, recording.states[picks], recording.camera, points=at,
+                        aspect=width / height)  # fmt: skip
+    markers = [goal] if goal is not None else []
     with Renderer(recording.model, width=width, height=height) as renderer:
         frames = [
-            np.array(renderer.render_state(recording.states[i], recording.camera)) for i in picks
+            np.array(renderer.render_state(recording.states[i], view, markers=markers))
+            for i in picks
         ]
     return times[picks], frames
 
 
-def _theta_text(theta: np.ndarray) -> str:
-    return "(" + ", ".join(f"{v:.3f}" for v in np.asarray(theta, dtype=float)) + ")"
+def _theta_text(task: Any, theta: np.ndarray) -> str:
+    """theta under the policy parameters' names and units: "angle 0.000 rad, distance ..."."""
+    values = np.asarray(theta, dtype=float)
+    space = task.space
+    if space.dim != values.size:
+        return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"
+    return ", ".join(
+        f"{n} {v:.3f} {u}" for n, u, v in zip(space.names, space.units, values, strict=True)
+    )
 
 
 def _state_labels(task: Any, dim: int) -> list[str]:
@@ -234,12 +253,12 @@ def draw(
     n_frames: int = FRAMES,
     models: Sequence[str] = (),
 ) -> Path:
-    """Save the qualitative figure of `replayed` as a PNG at `path` (`frames` None: the
-    state panels alone; a task whose instances cannot record is drawn without frames, with a
-    warning). The state panel depends on the state dimension k: the plane of the two
-    coordinates for k = 2, the coordinate against time for k = 1, a 3-D view of the first
-    three for k >= 3; the panel around the goal shows the offset s_t - tau_g (the plane for
-    k = 2, each coordinate against the iteration otherwise)."""
+    """Save the qualitative figure of `replayed` at `path` (PNG, PDF or SVG by its suffix;
+    `frames` None: the state panels alone; a task whose instances cannot record is drawn
+    without frames, with a warning). The state panel depends on the state dimension k: the
+    plane of the two coordinates for k = 2, the coordinate against time for k = 1, a 3-D view
+    of the first three for k >= 3; the panel around the goal shows the offset s_t - tau_g (the
+    plane for k = 2, each coordinate against the iteration otherwise)."""
     path = Path(path)
     task, its = replayed.task, replayed.iterations
     unit = task.cost_unit
@@ -258,8 +277,8 @@ def draw(
                 continue
             times, images = frames(replayed.instance, it.theta, n_frames)
             name = "first (theta_0)" if it is first else "best"
-            title = (f"{name}: iteration {it.iteration}, theta = {_theta_text(it.theta)}, "
-                     f"cost {it.cost:.4f} {unit}")  # fmt: skip
+            title = (f"{name}: iteration {it.iteration}, cost {it.cost:.4f} {unit}\n"
+                     f"{_theta_text(task, it.theta)}")  # fmt: skip
             rendered.append((title, np.asarray(times), list(images), outcome_time(it.rollout)))
 
     goal = np.asarray(replayed.instance.goal, dtype=float).reshape(-1)
@@ -295,8 +314,8 @@ def draw(
     if failed:
         ax.plot([], [], ls="none", label=f"failed (no path): {', '.join(map(str, failed))}")
     ax.legend(fontsize="small", loc="best")
-    model = f" ({model_label(replayed.model, models)})" if replayed.model else ""
-    ax.set_title(f"{task.name}, instance {replayed.instance.seed}: {replayed.method}{model}, "
+    name = display_name(replayed.method, replayed.model, models)
+    ax.set_title(f"{task.name}, instance {replayed.instance.seed}: {name}, "
                  f"{len(its) - 1} iterations", fontsize="medium")  # fmt: skip
     zoom.grid(alpha=0.3)
     zoom.set_title("around the goal", fontsize="medium")
@@ -336,7 +355,7 @@ def _dot(it: Iteration, best: Iteration, color: Any) -> dict[str, Any]:
     return {"color": color, "ms": 7 if wide else 4, "mec": "k" if wide else color, "zorder": 4}
 
 
-GOAL_STYLE = {"marker": "*", "color": "crimson", "ms": 16, "mec": "k", "ls": "none"}
+GOAL_STYLE = {"marker": "*", "color": GOAL_COLOR, "ms": 16, "mec": "k", "ls": "none"}
 
 
 def _plane_panel(ax: Any, replayed: Replayed, goal: np.ndarray, cmap: Any, norm: Any,
@@ -367,8 +386,8 @@ def _line_panel(ax: Any, replayed: Replayed, goal: np.ndarray, cmap: Any, norm: 
         times = np.asarray(it.rollout.times, dtype=float)
         ax.plot(times, states[:, 0], color=color, **_style(it, best))
         ax.plot(outcome_time(it.rollout), outcome[0], "o", **_dot(it, best, color))
-    ax.axhline(goal[0], color="crimson", ls="--", lw=1.2, zorder=1)
-    ax.plot([], [], color="crimson", ls="--", label=f"goal ({goal[0]:.4g})")
+    ax.axhline(goal[0], color=GOAL_COLOR, ls="--", lw=1.2, zorder=1)
+    ax.plot([], [], color=GOAL_COLOR, ls="--", label=f"goal ({goal[0]:.4g})")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(labels[0])
     ax.grid(alpha=0.3)
@@ -422,7 +441,7 @@ def _offset_zoom(zoom: Any, its: Sequence[Iteration], goal: np.ndarray, best: It
         for (it, _, _), value in zip(drawn, offsets[:, j], strict=True):
             zoom.plot(it.iteration, value, markers[j % len(markers)],
                       **_dot(it, best, cmap(norm(it.iteration))))  # fmt: skip
-    zoom.axhline(0.0, color="crimson", ls="--", lw=1.2, zorder=0.5)
+    zoom.axhline(0.0, color=GOAL_COLOR, ls="--", lw=1.2, zorder=0.5)
     radius = _zoom_radius(its) * scale
     largest = float(np.max(np.abs(offsets))) if offsets.size else radius
     zoom.set_ylim(-max(radius, min(largest, 10 * radius)) * 1.1,
@@ -438,8 +457,8 @@ def _zoom_radius(its: Sequence[Iteration]) -> float:
     return max(1.5 * costs[min(2, len(costs) - 1)], 1e-3)
 
 
-def default_path(run: Run, task: str, instance: int, method: str) -> Path:
-    return run.folder / f"qualitative-{task}-{method}-{instance}.png"
+def default_path(run: Run, task: str, instance: int, method: str, fmt: str = "png") -> Path:
+    return run.folder / f"qualitative-{task}-{method}-{instance}.{fmt}"
 
 
 def qualitative_figure(
@@ -452,9 +471,12 @@ def qualitative_figure(
     out: str | Path | None = None,
     frames: FrameSource | None = _task_frames,
     n_frames: int = FRAMES,
+    fmt: str | None = None,
 ) -> Path:
-    """Draw the qualitative figure of one episode of a run folder; returns the PNG's path
-    (default: ``qualitative-TASK-METHOD-INSTANCE.png`` in the run folder)."""
+    """Draw the qualitative figure of one episode of a run folder; returns the file's path
+    (default: ``qualitative-TASK-METHOD-INSTANCE.png`` in the run folder). `fmt` ("png",
+    "pdf", "svg") sets the format (and the suffix of `out`); without it, the suffix of `out`
+    does, PNG by default."""
     import icpi.tasks
     from icpi.experiments.config import task_references
     from icpi.tasks.registry import split_reference
@@ -471,7 +493,10 @@ def qualitative_figure(
             f"re-executed: {exc}"
         ) from None
     replayed = replay_episode(records, the_task, method, model)
-    target = Path(out) if out is not None else default_path(run, task, instance, method)
+    if out is None:
+        target = default_path(run, task, instance, method, check_format(fmt or "png"))
+    else:
+        target = figure_path(out, fmt)
     return draw(
         replayed, target, frames=frames, n_frames=n_frames, models=run_models(run.records,
         run.config)

@@ -25,6 +25,7 @@ from icpi.tasks import render as _render
 _render.configure_gl()
 
 from icpi.tasks.base import (  # noqa: E402
+    GoalMarker,
     PolicySpace,
     Recording,
     Rollout,
@@ -55,6 +56,7 @@ from icpi.tasks.video import output_format, render_rollout  # noqa: E402
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "GoalMarker",
     "Interrupted",
     "PluginWarning",
     "PolicySpace",
