@@ -66,7 +66,7 @@ def test_the_installed_plugin_runs_on_every_command(site, tmp_path):
     assert "300 examples from 30 instances" in built and "in 2 worker processes" in built
 
     run = tmp_path / "run"
-    args = ("benchmark", "--task", "throw-gc", "--dataset", str(data), "--methods",
+    args = ("benchmark", "--task", "throw-gc", "--dataset", str(data), "--method",
             "lin-knn-20,random-shooting", "--workers", "2", "--instances", "2",
             "--iterations", "3", "--out", str(run))  # fmt: skip
     first = icpi(site, *args, cwd=tmp_path).stdout
@@ -103,7 +103,7 @@ def test_a_module_on_the_path_runs_as_module_colon_name_in_worker_processes(tmp_
     bare = PluginSite(tmp_path / "nothing-installed")
     bare.paths = [EXAMPLES / "throw"]  # the module importable, no distribution installed
     run = tmp_path / "run"
-    icpi(bare, "benchmark", "--task", "icpi_throw.throw:throw-gc", "--methods", "random-shooting",
+    icpi(bare, "benchmark", "--task", "icpi_throw.throw:throw-gc", "--method", "random-shooting",
          "--workers", "2", "--instances", "2", "--iterations", "2", "--out", str(run),
          cwd=tmp_path)  # fmt: skip
     config = json.loads((run / "config.json").read_text())
@@ -182,4 +182,11 @@ def test_the_real_template_collects_and_improves_through_its_simulated_executor(
         return {k: v for k, v in record.items() if k not in ("time", "rollout_s")}
 
     assert list(map(outcome, again)) == list(map(outcome, records))
+    assert calls.read_text() == journalled
+    # the figure of a real system's episode: its recorded states, nothing executed again
+    figure = icpi(site, "figure", "qualitative", "live", "--task", "throw-gc-real", "--instance",
+                  "0", "--method", "knn-5", cwd=tmp_path)  # fmt: skip
+    assert "is a real system: the figure shows its recorded states" in figure.stderr
+    drawn = tmp_path / "live" / "qualitative-throw-gc-real-knn-5-0.png"
+    assert drawn.read_bytes()[:4] == b"\x89PNG"
     assert calls.read_text() == journalled

@@ -97,13 +97,28 @@ def test_an_episode_the_run_does_not_hold_is_refused_by_name(run_folder, kwargs,
         assert needle in str(caught.value)
 
 
-def test_a_real_system_is_not_re_executed(run_folder):
+def test_a_real_system_is_drawn_as_recorded_and_never_executed(run_folder, tmp_path):
     class RealTask(FakeTask):
         deterministic = False
 
+        def instance(self, goal, *, seed=0):
+            instance = self.sample(seed)
+            instance.rollout = None  # executing anything would fail
+            return instance
+
     records, _ = episode_records(load_run(run_folder), "fake", 0, "halfway")
-    with pytest.raises(FigureError, match="real system"):
+    # a simulated run keeps no states: a real system's figure cannot be drawn from them
+    with pytest.raises(FigureError, match="iteration 0: .* holds no states"):
         replay_episode(records, RealTask(), "halfway", None)
+    real = [dict(r, states=[[0.0, 0.0], np.add(r["goal"], r["error"]).tolist()], times=[0, 1])
+            for r in records]  # fmt: skip
+    replayed = replay_episode(real, RealTask(), "halfway", None)
+    assert [it.cost for it in replayed.iterations] == [r["cost"] for r in records]
+    np.testing.assert_array_equal(replayed.best.rollout.states, real[replayed.best.iteration][
+        "states"])  # fmt: skip
+    from icpi.report.qualitative import draw
+
+    assert draw(replayed, tmp_path / "real.png", frames=None).read_bytes()[:8] == PNG
 
 
 BOX = """

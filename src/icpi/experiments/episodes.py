@@ -206,6 +206,29 @@ def episode_status(records: Sequence[Mapping[str, Any]], iterations: int) -> str
     return "complete" if episode_finished(records, iterations) else "incomplete"
 
 
+def recorded_rollout(task_name: str, record: Mapping[str, Any], where: str) -> Rollout:
+    """The rollout a record describes (a real system's: its rollouts are taken as recorded,
+    never executed again); ResumeError naming `where` when the record holds no states."""
+    iteration = int(record["iteration"])
+    if record.get("states") is None or record.get("times") is None:
+        raise ResumeError(
+            f"{where}, iteration {iteration}: task {task_name!r} cannot re-execute a rollout "
+            "and the record holds no states to resume from (written by an older icpi?); start "
+            "a new --out"
+        )
+    return Rollout(
+        theta=np.asarray(record["theta"], dtype=float),
+        requested_theta=np.asarray(record["rollout_requested_theta"], dtype=float),
+        clipped=bool(record["rollout_clipped"]),
+        states=np.asarray(record["states"], dtype=float),
+        times=np.asarray(record["times"], dtype=float),
+        goal=np.asarray(record["goal"], dtype=float),
+        error=np.asarray(record["error"], dtype=float),
+        cost=float(record["cost"]),
+        info=dict(record["rollout_info"] or {}),
+    )
+
+
 class RunningEpisode:
     """One (task, method, instance) episode: replays its records, then runs the rest."""
 
@@ -318,24 +341,7 @@ class RunningEpisode:
 
     def _recorded(self, where: str, record: Mapping[str, Any]) -> Rollout:
         """The rollout a record describes, for a task whose rollouts cannot be re-executed."""
-        iteration = int(record["iteration"])
-        if record["states"] is None or record["times"] is None:
-            raise ResumeError(
-                f"{where}, iteration {iteration}: task {self.task.name!r} cannot re-execute "
-                "a rollout and the record holds no states to resume from (written by an older "
-                "icpi?); start a new --out"
-            )
-        return Rollout(
-            theta=np.asarray(record["theta"], dtype=float),
-            requested_theta=np.asarray(record["rollout_requested_theta"], dtype=float),
-            clipped=bool(record["rollout_clipped"]),
-            states=np.asarray(record["states"], dtype=float),
-            times=np.asarray(record["times"], dtype=float),
-            goal=np.asarray(record["goal"], dtype=float),
-            error=np.asarray(record["error"], dtype=float),
-            cost=float(record["cost"]),
-            info=dict(record["rollout_info"] or {}),
-        )
+        return recorded_rollout(self.task.name, record, where)
 
     def step(self) -> dict[str, Any]:
         """Run the next iteration and return its record (not yet written)."""

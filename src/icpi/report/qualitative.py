@@ -44,11 +44,12 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from icpi.errors import InputError
-from icpi.experiments.episodes import ResumeError, check_reexecution
+from icpi.experiments.episodes import ResumeError, check_reexecution, recorded_rollout
 from icpi.experiments.store import to_jsonable
 from icpi.report.plot import save_figure
 from icpi.report.style import check_format, figure_path
 from icpi.report.summary import Run, display_name, load_run, run_models
+from icpi.tasks.base import TaskError
 from icpi.tasks.render import GOAL_COLOR
 
 #: (frame times s, frames (H, W, 3) uint8) of `n` key frames of the rollout of `theta` on
@@ -77,7 +78,7 @@ class Iteration:
 
 @dataclass
 class Replayed:
-    """An episode re-executed from its records."""
+    """An episode re-executed from its records (a real system's: as recorded)."""
 
     task: Any
     instance: Any
@@ -138,12 +139,10 @@ def replay_episode(
     records: Sequence[Mapping[str, Any]], task: Any, method: str, model: str | None
 ) -> Replayed:
     """Re-execute every recorded iteration; each result must agree with its record (bit for
-    bit on the recording numerics, within the task's tolerance on others)."""
+    bit on the recording numerics, within the task's tolerance on others). A real system's
+    (not deterministic) iterations are taken as recorded: nothing is executed again."""
     if not task.deterministic:
-        raise FigureError(
-            f"task {task.name!r} is a real system (not deterministic): its rollouts cannot be "
-            "re-executed for the figure"
-        )
+        return _as_recorded(records, task, method, model)
     seed = int(records[0]["instance"])
     instance = task.sample(seed)
     where = f"task {task.name!r}, method {method!r}, instance {seed}"
@@ -167,6 +166,37 @@ def replay_episode(
         except ResumeError as exc:
             raise FigureError(str(exc)) from None
         # the recorded cost (on other numerics the re-executed one is within the tolerance)
+        iterations.append(Iteration(number, rollout.theta, float(record["cost"]), rollout))
+    if not any(it.rollout is not None for it in iterations):
+        raise FigureError(f"{where}: no rollout of the episode succeeded; nothing to draw")
+    return Replayed(task, instance, method, model, iterations)
+
+
+def _as_recorded(
+    records: Sequence[Mapping[str, Any]], task: Any, method: str, model: str | None
+) -> Replayed:
+    """The episode of a real system as its records hold it (states, times, goal, error)."""
+    seed = int(records[0]["instance"])
+    where = f"task {task.name!r}, method {method!r}, instance {seed}"
+    goal = np.asarray(records[0]["goal"], dtype=float)
+    try:
+        # the recorded goal (icpi improve --goal fixes it; a sample would draw another)
+        instance = task.instance(goal, seed=seed)
+    except TaskError as exc:
+        raise FigureError(
+            f"{where}: the task refuses the recorded goal {goal.tolist()}: {exc}"
+        ) from None
+    iterations = []
+    for record in records:
+        number = int(record["iteration"])
+        if record.get("failed"):
+            theta = np.asarray(record.get("theta") or [], dtype=float)
+            iterations.append(Iteration(number, theta, None, None, record.get("failure")))
+            continue
+        try:
+            rollout = recorded_rollout(task.name, record, where)
+        except ResumeError as exc:
+            raise FigureError(str(exc)) from None
         iterations.append(Iteration(number, rollout.theta, float(record["cost"]), rollout))
     if not any(it.rollout is not None for it in iterations):
         raise FigureError(f"{where}: no rollout of the episode succeeded; nothing to draw")
@@ -264,11 +294,10 @@ def draw(
     unit = task.cost_unit
     best, first = replayed.best, replayed.first
     if frames is _task_frames and not replayed.instance.recordable:
-        warnings.warn(
-            f"task {task.name!r} does not record its rollouts (TaskInstance.record): the "
-            "figure shows its states without rendered frames",
-            stacklevel=2,
-        )
+        why = ("is a real system: the figure shows its recorded states" if not task.deterministic
+               else "does not record its rollouts (TaskInstance.record): the figure shows its "
+               "states")  # fmt: skip
+        warnings.warn(f"task {task.name!r} {why} without rendered frames", stacklevel=2)
         frames = None
     rendered: list[tuple[str, np.ndarray, list[np.ndarray], float]] = []
     if frames is not None:
@@ -319,7 +348,8 @@ def draw(
                  f"{len(its) - 1} iterations", fontsize="medium")  # fmt: skip
     zoom.grid(alpha=0.3)
     zoom.set_title("around the goal", fontsize="medium")
-    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=zoom, label="iteration", shrink=0.8)
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=zoom, label="iteration", shrink=0.8)
+    bar.ax.yaxis.set_major_locator(MaxNLocator(integer=True))
 
     for row, (title, times, images, t_outcome) in enumerate(rendered):
         at_outcome = int(np.argmin(np.abs(times - t_outcome)))
