@@ -375,16 +375,21 @@ def tasks_command(check: TaskCheck = None) -> None:
 
 def check_tasks(references: list[str]) -> None:
     """`icpi tasks --check`: each task's report (`icpi.tasks.check`), one line per kind of
-    finding; exit status 1 when a task has an error or is incomplete."""
+    finding; exit status 1 when a task has an error or is incomplete. The warnings of loading
+    a plugin's incomplete task are not shown: its report says the same."""
     import icpi.tasks
 
-    chosen = icpi.tasks.names() if references == ["all"] else references
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", icpi.tasks.PluginWarning)
+        chosen = icpi.tasks.names() if references == ["all"] else references
+        failures = icpi.tasks.plugin_failures()
     failed = False
-    for failure in icpi.tasks.plugin_failures():
+    for failure in failures:
         say(failure.message, prefix="[bold red]error:[/bold red] ")
         failed = True
     for reference in chosen:
-        with console.status(f"checking {reference} ..."):
+        with console.status(f"checking {reference} ..."), warnings.catch_warnings():
+            warnings.simplefilter("ignore", icpi.tasks.PluginWarning)
             try:
                 task = icpi.tasks.make(reference)
             except icpi.tasks.TaskError:
