@@ -46,7 +46,10 @@ is *unfinished*: the robot may have executed it, so it is executed again only if
 `on_unfinished` (given the call's description) answers ``"reexecute"``; ``"skip"`` records
 it as a failed attempt (``{"kind": "guide-failed", ..., "skipped": true}``) and draws the
 next one; without `on_unfinished` the build refuses (`UnfinishedCallError`). A call that
-"failed" (the executor said it did not execute it) or was "not started" is executed again.
+"failed" (the executor said it did not execute it) or was "not started" is executed again, and
+so is an unfinished one of a simulated task (``Task.deterministic``: nothing ran on hardware).
+A build in worker processes (`build_guide` per guide) journals each guide's lines, intents
+first, when the guide comes back (`JournalLines`).
 """
 
 from __future__ import annotations

@@ -66,8 +66,9 @@ class RollRealTask(RealTask):
     `deterministic = False`: runs resume from their records without re-executing them.
 
     ## Template
-    One instance of `icpi.tasks.real.RealTask`: its state spec is `StateSpec.pixels` of
-    `image_size`, its video reader the twin camera's ball tracker.
+    One instance of `icpi.tasks.real.task.RealTask`: its states are `StateSpec.pixels` of
+    `image_size` (named u, v: tau is ``goal_u``, ``goal_v``), its video reader the twin
+    camera's ball tracker.
 
     ## Version history
     - roll-real-1: executor protocol 1 (`icpi.tasks.real.executor`).
@@ -144,9 +145,6 @@ class RollRealTask(RealTask):
     def check_goal(self, goal: object) -> np.ndarray:
         """A goal pixel (u, v) inside the image."""
         return check_pixel_goal(goal, self.image_size)
-
-    def goal_tau(self, goal: np.ndarray | None) -> dict[str, float]:
-        return {} if goal is None else {"goal_u": float(goal[0]), "goal_v": float(goal[1])}
 
     def sample(self, seed: int) -> RealInstance:
         seed = check_seed(seed)
