@@ -35,7 +35,7 @@ def test_a_billion_instances_are_refused_at_once_without_allocating(tmp_path, dr
         "benchmark",
         "--task",
         "slide",
-        "--methods",
+        "--method",
         "random-shooting",
         "--instances",
         "1000000000",
@@ -59,7 +59,7 @@ def test_seeds_that_are_training_instances_are_refused_by_the_dry_run_as_by_the_
         "benchmark",
         "--task",
         "slide",
-        "--methods",
+        "--method",
         "knn-5",
         "--first-instance",
         "999999",
@@ -77,7 +77,7 @@ def test_seeds_that_are_training_instances_are_refused_by_the_dry_run_as_by_the_
 
 
 def test_the_most_instances_a_dry_run_counts_without_listing_them(tmp_path):
-    result = runner.invoke(app, ["benchmark", "--task", "slide", "--methods", "random-shooting",
+    result = runner.invoke(app, ["benchmark", "--task", "slide", "--method", "random-shooting",
                                  "--instances", str(MAX_INSTANCES), "--dry-run"])  # fmt: skip
     assert result.exit_code == 0, result.output
     assert f"dry run: {MAX_INSTANCES * 11:,}".replace(",", "") in text(result).replace(",", "")
