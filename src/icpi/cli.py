@@ -79,9 +79,14 @@ ExecutorTimeout = Annotated[float | None, Opt(help="Seconds an executor command 
 RunResults = Annotated[Path, Arg(help="A run folder or its results.jsonl.")]
 CacheDir = Annotated[Path | None, Opt(help="Cache directory (default: $ICPI_CACHE_DIR or the user "
     "cache directory).")]
+# tasks
+TaskCheck = Annotated[str | None, Opt("--check", metavar="[NAME]", help="Check tasks against the "
+    "task interface (NAME, comma-separated, or every task when no NAME is given): every missing "
+    "or malformed piece in one report; exit status 1 if a task has an error or is incomplete.")]
 # benchmark
 Tasks = Annotated[list[str] | None, Opt("--task", "-t", help="Tasks to run, comma-separated or "
-    "repeated.")]
+    "repeated: a name (built in, or an installed plugin's), or MODULE:NAME for a module on the "
+    "path.")]
 Instances = Annotated[int | None, Opt(help="Held-out instances N, seeds S..S+N-1 (default 3, or "
     "the preset's).")]
 Iterations = Annotated[int | None, Opt(help="Iterations K after theta_0 (default 10, or the "
@@ -132,8 +137,8 @@ PricesFile = Annotated[Path | None, Opt("--prices", help="A .toml or .json file 
     "[MODEL] input = IN, output = OUT (dollars per million tokens).")]
 QueryLatency = Annotated[float | None, Opt(help="--dry-run: seconds one endpoint query takes "
     "(default 1.5, a guess).")]
-ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real): "
-    '"COMMAND" that executes a rollout, or manual.')]
+ExecutorCommand = Annotated[str | None, Opt("--executor", help="Real tasks (roll-gc-real, "
+    'or your own RealTask): "COMMAND" that executes a rollout, or manual.')]
 # the spellings of the first release, kept for one more (hidden; a note names the new one)
 OldMethods = Annotated[list[str] | None, Opt("--methods", hidden=True)]
 OldSeed = Annotated[int | None, Opt("--seed", hidden=True)]
@@ -160,7 +165,11 @@ FigureFrames = Annotated[int, Opt(help="Rendered key frames of the first and bes
 Fps = Annotated[float, Opt(help="Frames per second of simulated time (real-time playback).")]
 Camera = Annotated[str | None, Opt(help="A named camera of the scene (default: the task's).")]
 # dataset build, dataset show
-BuildOut = Annotated[Path | None, Opt(help="Output .npz (default: the package's shipped path).")]
+BuildOut = Annotated[Path | None, Opt(help="Output .npz (default: TASK.npz in the user data "
+    "directory, $ICPI_DATA_DIR, where benchmarks find it; a shipped dataset is rebuilt only with "
+    "its path given here).")]
+BuildWorkers = Annotated[int, Opt(help="Training instances (hindsight: guides) at once in N worker "
+    "processes; the dataset is the same as a serial build's.")]
 TrainingInstances = Annotated[int | None, Opt(help="Training instances (default: the builder's).")]
 SamplesPerInstance = Annotated[int | None, Opt(help="Examples per instance (default: the "
     "builder's).")]
@@ -171,7 +180,8 @@ BuildJournal = Annotated[Path | None, Opt(help="hindsight: record every rollout 
 InGoalRegion = Annotated[bool | None, Opt("--in-goal-region/--any-guide", help="hindsight: keep "
     "only guides that end in the task's goal region (default: the task's choice; roll-gc does).")]
 DatasetPath = Annotated[Path | None, Arg(help="A dataset .npz file.")]
-ShowTask = Annotated[str | None, Opt("--task", "-t", help="Show the shipped dataset of TASK.")]
+ShowTask = Annotated[str | None, Opt("--task", "-t", help="Show the dataset TASK uses by default "
+    "(shipped, else the user data directory's).")]
 # improve, dataset collect
 Goal = Annotated[str | None, Opt(help="Goal, task units: U,V pixels for the roll tasks.")]
 ImproveExecutor = Annotated[str | None, Opt(help='Real tasks: "COMMAND" that executes a rollout, '
@@ -326,25 +336,78 @@ def load_models(plans: list[TaskPlan]) -> None:
 
 
 @app.command("tasks")
-def tasks_command() -> None:
-    """List the registered tasks with their policy bounds and units."""
+def tasks_command(check: TaskCheck = None) -> None:
+    """List the registered tasks (built-in and plugins) with their policy bounds, units and
+    source; --check checks tasks against the task interface."""
     import icpi.tasks
 
     with user_errors():
+        if check is not None:
+            check_tasks(_split([check]) or ["all"])
+            return
         rows, versions = [], []
         for name in icpi.tasks.names():
-            task = icpi.tasks.make(name)
+            entry = icpi.tasks.spec(name)
+            try:
+                task = entry.build()
+                eid = icpi.tasks.env_id(task)
+            except Exception as exc:  # a plugin's task that cannot be built: say so, go on
+                say(f"task {name!r} ({entry.source.describe()}) cannot be built: "
+                    f"{type(exc).__name__}: {exc}", prefix="[yellow]warning:[/yellow] ",
+                    err=True)  # fmt: skip
+                continue
             s = task.space
             bounds = [f"{n} [{lo:g}, {hi:g}] {u}" for n, u, lo, hi in zip(s.names, s.units,
                       s.low, s.high, strict=True)]  # fmt: skip
             goal = "conditioned" if task.goal_conditioned else "fixed"
             theta_0 = "\n".join(f"{v:g}" for v in task.theta_0)
-            rows.append((name, goal, "\n".join(bounds), theta_0, icpi.tasks.env_id(task)))
-            versions.append(f"{name}: version {task.version}")
-        columns = ("task", "goal", "policy theta: bounds, units", "theta_0", "gymnasium id")
-        print_table("icpi tasks", columns, rows, caption="theta_0: the start of every method")
+            state = f"{task.state_dim} {task.cost_unit}"
+            rows.append((name, goal, "\n".join(bounds), theta_0, state, eid))
+            versions.append(f"{name}: version {task.version}; from {entry.source.describe()}")
+        columns = ("task", "goal", "policy theta: bounds, units", "theta_0", "state",
+                   "gymnasium id")  # fmt: skip
+        print_table(
+            "icpi tasks",
+            columns,
+            rows,
+            caption="theta_0: the start of every method; "
+            "state: dimension and unit; icpi tasks --check NAME: the task interface",
+        )
         for line in versions:
             say(line, style="dim")
+
+
+def check_tasks(references: list[str]) -> None:
+    """`icpi tasks --check`: each task's report (`icpi.tasks.check`), one line per kind of
+    finding; exit status 1 when a task has an error or is incomplete. The warnings of loading
+    a plugin's incomplete task are not shown: its report says the same."""
+    import icpi.tasks
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", icpi.tasks.PluginWarning)
+        chosen = icpi.tasks.names() if references == ["all"] else references
+        failures = icpi.tasks.plugin_failures()
+    failed = False
+    for failure in failures:
+        say(failure.message, prefix="[bold red]error:[/bold red] ")
+        failed = True
+    for reference in chosen:
+        with console.status(f"checking {reference} ..."), warnings.catch_warnings():
+            warnings.simplefilter("ignore", icpi.tasks.PluginWarning)
+            try:
+                task = icpi.tasks.make(reference)
+            except icpi.tasks.TaskError:
+                raise
+            except Exception as exc:
+                report = icpi.tasks.TaskReport(reference, errors=[
+                    f"cannot be built: {type(exc).__name__}: {exc}"])  # fmt: skip
+            else:
+                report = icpi.tasks.check(task)
+        for line in report.lines():
+            say(line)
+        failed = failed or not report.ok
+    if failed:
+        raise typer.Exit(1)
 
 
 @app.command("methods")
@@ -369,9 +432,9 @@ def methods_command(name: MethodName = None) -> None:
             return
         yes = {True: "yes", False: "no"}
         rows = [(e.name, e.label, e.group, yes[e.needs_dataset], yes[e.uses_llm],
-                 ", ".join(sorted(e.tags)), ", ".join(o.name for o in e.options))
+                 ", ".join(sorted(e.tags)), ", ".join(o.name for o in e.options), e.source)
                 for e in icpi.methods.specs()]  # fmt: skip
-        columns = ("method", "label", "group", "dataset", "LLM", "tags", "options")
+        columns = ("method", "label", "group", "dataset", "LLM", "tags", "options", "from")
         print_table("icpi methods", columns, rows, caption="icpi methods NAME: a method's options")
 
 
@@ -441,6 +504,9 @@ def benchmark_command(
             load_models(plans)  # the models answer in this process
         folder = out if out is not None else ex.new_run_folder()
         say(settings.describe(plans[0].method_names, pool, folder))
+        for plan in plans:
+            if plan.dataset_file is not None:
+                say(f"dataset of {plan.task.name}: {plan.dataset_file}", style="dim")
         started = time.perf_counter()
         again = ["--cache", str(cache)] if cache is not None else ["--no-cache"] if no_cache else []
         stops = ex.benchmark_stops(folder, again)
@@ -684,18 +750,19 @@ def dataset_build_command(
     builder: Builder = None,
     journal: BuildJournal = None,
     in_goal_region: InGoalRegion = None,
+    workers: BuildWorkers = 1,
     old_first_seed: OldFirstSeed = None,
 ) -> None:
     """Build and save a policy-improvement dataset (brute force, or hindsight relabelling)."""
-    from icpi.experiments import build_task_dataset, progress_bar
+    from icpi.experiments import build_stops, build_task_dataset, progress_bar
 
     first_seed = renamed("--first-seed", "--first-instance", old_first_seed, first_instance)
-    with user_errors():
+    with user_errors(), reported_stops(build_stops(journal)):
         built = build_task_dataset(
             task, progress=lambda label: progress_bar(label, console), builder=builder, out=out,
             instances=instances,
             samples_per_instance=samples_per_instance, first_seed=first_seed,
-            journal=journal, in_goal_region=in_goal_region,
+            journal=journal, in_goal_region=in_goal_region, workers=workers,
         )  # fmt: skip
         say(built.summary)
 
@@ -704,19 +771,24 @@ def dataset_build_command(
 def dataset_show_command(path: DatasetPath = None, task: ShowTask = None) -> None:
     """Summarise a dataset: task, size, training seeds, cost and label ranges."""
     import icpi.tasks
-    from icpi.data import load, shipped_path
+    from icpi.data import default_path, load, user_path
 
     with user_errors():
         if (path is None) == (task is None):
             raise fail("give either a dataset PATH or --task TASK (one of them)")
         if task is not None:
-            path = shipped_path(icpi.tasks.spec(task).name)  # refuses an unknown task by name
+            name = icpi.tasks.spec(task).name  # refuses an unknown task by name
+            path = default_path(name)
+            if path is None:
+                raise fail(f"task {name!r} has no dataset: none is shipped, none is in "
+                           f"{user_path(name)}; build one with `icpi dataset build --task "
+                           f"{task}`")  # fmt: skip
         print_table(f"dataset {path}", ("", ""), load(path).summary(), show_header=False)
 
 
 @app.command("improve")
 def improve_command(
-    task: Annotated[str, Opt("--task", "-t", help="Task (e.g. roll-gc-real).")],
+    task: Annotated[str, Opt("--task", "-t", help="Task (e.g. roll-gc-real, or MODULE:NAME).")],
     method: Annotated[str, Opt("--method", "-m", help="Method (e.g. lin-knn-20).")],
     goal: Goal = None,
     iterations: Annotated[int, Opt(help="Iterations K after theta_0.")] = 10,
@@ -757,7 +829,9 @@ def improve_command(
 
 @dataset_app.command("collect")
 def dataset_collect_command(
-    task: Annotated[str, Opt("--task", "-t", help="A real task (roll-gc-real).")],
+    task: Annotated[
+        str, Opt("--task", "-t", help="A real task (roll-gc-real, or your own RealTask).")
+    ],
     executor: CollectExecutor,
     out: Annotated[Path, Opt(help="The dataset file (.npz) to write at the end.")],
     guides: Annotated[int, Opt(help="Guiding executions G.")] = 30,
@@ -824,7 +898,7 @@ def cache_clear_command(cache: CacheDir = None, model: ModelReplies = None) -> N
 
 
 #: options whose value may be left out on the command line, and what they then mean
-OPTIONAL_VALUES = {"--ray": "local", "--mlflow": "mlruns"}
+OPTIONAL_VALUES = {"--ray": "local", "--check": "all", "--mlflow": "mlruns"}
 
 
 def with_optional_values(args: list[str]) -> list[str]:

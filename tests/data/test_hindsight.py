@@ -134,6 +134,27 @@ def test_journal_resumes_without_executing_anything_twice(tmp_path: Path) -> Non
     assert all(json.loads(line) for line in journal.read_text().splitlines())
 
 
+def test_an_unfinished_simulated_execution_runs_again_a_real_one_is_refused(
+    tmp_path: Path,
+) -> None:
+    from icpi.data.hindsight import UnfinishedCallError
+
+    journal = tmp_path / "j.jsonl"
+    whole = build_hindsight(LinearTask(), SETTINGS, journal=journal)
+    lines = journal.read_text().splitlines()
+    # a build stopped during its last execution: its intent is there, its outcome is not
+    journal.write_text("\n".join(lines[:-1]) + "\n")
+    task = LinearTask()  # deterministic: nothing ran on hardware, it is executed again
+    assert np.array_equal(build_hindsight(task, SETTINGS, journal=journal).theta, whole.theta)
+    assert task.calls == 1
+    journal.write_text("\n".join(lines[:-1]) + "\n")
+    real = LinearTask()
+    real.deterministic = False
+    with pytest.raises(UnfinishedCallError, match="alternative 3 .*the robot may have"):
+        build_hindsight(real, SETTINGS, journal=journal)
+    assert real.calls == 0
+
+
 def test_journal_of_other_settings_is_refused(tmp_path: Path) -> None:
     journal = tmp_path / "j.jsonl"
     build_hindsight(LinearTask(), SETTINGS, journal=journal)

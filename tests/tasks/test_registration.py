@@ -28,7 +28,9 @@ def test_importing_the_package_imports_no_task_module_and_no_mujoco():
 
 
 def test_every_task_module_declares_its_tasks_and_they_are_registered_in_its_order():
-    assert icpi.tasks.names() == sorted(PAPER_ORDER)
+    # (an installed plugin's tasks may come after them: the built-in ones are these)
+    builtin = [n for n in icpi.tasks.names() if icpi.tasks.spec(n).source.kind == "builtin"]
+    assert builtin == sorted(PAPER_ORDER)
     assert icpi.tasks.names("paper") == PAPER_ORDER  # with tags: registration order
 
 
@@ -41,11 +43,13 @@ def test_the_tags_say_what_the_task_is(name):
 
 
 def test_tags_select_tasks_as_the_presets_read_them():
+    def builtin(*tags: str) -> list[str]:  # an installed plugin's tasks may carry them too
+        return [n for n in icpi.tasks.names(*tags) if icpi.tasks.spec(n).source.kind == "builtin"]
+
     assert icpi.tasks.names("paper", "simulated") == PAPER_ORDER[:-1]
     assert icpi.tasks.names("quickstart") == ["slide", "slide-gc"]
-    assert icpi.tasks.names("real") == ["roll-gc-real"]
-    assert icpi.tasks.names("goal-conditioned", "simulated") == ["slide-gc", "rope-swing-gc",
-                                                                 "roll-gc"]  # fmt: skip
+    assert builtin("real") == ["roll-gc-real"]
+    assert builtin("goal-conditioned", "simulated") == ["slide-gc", "rope-swing-gc", "roll-gc"]
     assert icpi.tasks.names("no-such-tag") == []
 
 

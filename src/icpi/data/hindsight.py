@@ -46,7 +46,10 @@ is *unfinished*: the robot may have executed it, so it is executed again only if
 `on_unfinished` (given the call's description) answers ``"reexecute"``; ``"skip"`` records
 it as a failed attempt (``{"kind": "guide-failed", ..., "skipped": true}``) and draws the
 next one; without `on_unfinished` the build refuses (`UnfinishedCallError`). A call that
-"failed" (the executor said it did not execute it) or was "not started" is executed again.
+"failed" (the executor said it did not execute it) or was "not started" is executed again, and
+so is an unfinished one of a simulated task (``Task.deterministic``: nothing ran on hardware).
+A build in worker processes (`build_guide` per guide) journals each guide's lines, intents
+first, when the guide comes back (`JournalLines`).
 """
 
 from __future__ import annotations
@@ -224,6 +227,21 @@ def rollout_entry(kind: str, guide: int, k: int | None, attempt: int, rollout: R
     }
 
 
+def intent_entry(kind: str, guide: int, k: int | None, attempt: int, theta: np.ndarray) -> dict:
+    """The journal line written before a draw is executed (its intent)."""
+    return {
+        "kind": "intent",
+        "for": kind,
+        "guide": guide,
+        "alternative": k,
+        "attempt": attempt,
+        "theta": np.asarray(theta, dtype=float).tolist(),
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
 class Journal:
     """An append-only JSON-lines record of a hindsight build: a header, then one line per
     execution (or failed attempt), each flushed and fsynced as it is written."""
@@ -296,19 +314,7 @@ class Journal:
 
     def intent(self, kind: str, guide: int, k: int | None, attempt: int, theta: np.ndarray) -> None:
         """Journal that a draw is about to be executed."""
-        self.write(
-            {
-                "kind": "intent",
-                "for": kind,
-                "guide": guide,
-                "alternative": k,
-                "attempt": attempt,
-                "theta": np.asarray(theta, dtype=float).tolist(),
-                "pid": os.getpid(),
-                "host": socket.gethostname(),
-                "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            }  # fmt: skip
-        )
+        self.write(intent_entry(kind, guide, k, attempt, theta))
 
     def unfinished(self) -> list[dict[str, Any]]:
         """The intents whose execution has no outcome, or ended "unknown" (in order)."""
@@ -330,15 +336,19 @@ class Journal:
                 status[draw] = (state, status[draw][1])
         return [intent for state, intent in status.values() if state in ("pending", "unknown")]
 
-    def find(self, kind: str, guide: int, k: int | None) -> Iterator[dict[str, Any]]:
-        """Entries of one draw (all its attempts, failed ones included), in order."""
-        for entry in self.entries:
-            if (
-                entry["kind"] in (kind, f"{kind}-failed", f"{kind}-outside")
-                and entry["guide"] == guide
-                and (entry.get("alternative") == k)
-            ):
-                yield entry
+
+class JournalLines:
+    """Journal lines kept in memory, as a `Journal` takes them: what a guide built in a worker
+    process writes, sent back for the one process that holds the journal to write."""
+
+    def __init__(self) -> None:
+        self.entries: list[dict[str, Any]] = []
+
+    def write(self, entry: dict[str, Any]) -> None:
+        self.entries.append(json.loads(json.dumps(_jsonable(entry))))
+
+    def intent(self, kind: str, guide: int, k: int | None, attempt: int, theta: np.ndarray) -> None:
+        self.write(intent_entry(kind, guide, k, attempt, theta))
 
 
 def _rollout_of(entry: Mapping[str, Any]) -> Rollout:
@@ -357,7 +367,7 @@ def _rollout_of(entry: Mapping[str, Any]) -> Rollout:
 
 
 def _journalled(
-    book: Journal | None,
+    book: Journal | JournalLines,
     run: Callable[[np.ndarray], Rollout],
     kind: str,
     guide: int,
@@ -369,37 +379,34 @@ def _journalled(
     failed (journalled as a failed attempt). A call that ended otherwise (an executor error,
     a signal) is journalled with its `call_state` and raised again. The caller journals the
     rollout, still inside its deferred section."""
-    if book is not None:
-        book.intent(kind, guide, k, attempt, theta)
+    book.intent(kind, guide, k, attempt, theta)
     try:
         return run(theta), None
     except SimulationError as exc:
-        if book is not None:
-            book.write(
-                {
-                    "kind": f"{kind}-failed",
-                    "guide": guide,
-                    "alternative": k,
-                    "attempt": attempt,
-                    "theta": np.asarray(theta, dtype=float).tolist(),
-                    "failure": f"{type(exc).__name__}: {exc}",
-                }  # fmt: skip
-            )
+        book.write(
+            {
+                "kind": f"{kind}-failed",
+                "guide": guide,
+                "alternative": k,
+                "attempt": attempt,
+                "theta": np.asarray(theta, dtype=float).tolist(),
+                "failure": f"{type(exc).__name__}: {exc}",
+            }  # fmt: skip
+        )
         return None, exc
     except BaseException as exc:
-        if book is not None:
-            book.write(
-                {
-                    "kind": "call-ended",
-                    "for": kind,
-                    "guide": guide,
-                    "alternative": k,
-                    "attempt": attempt,
-                    "theta": np.asarray(theta, dtype=float).tolist(),
-                    "state": getattr(exc, "call_state", None) or "unknown",
-                    "failure": f"{type(exc).__name__}: {exc}",
-                }  # fmt: skip
-            )
+        book.write(
+            {
+                "kind": "call-ended",
+                "for": kind,
+                "guide": guide,
+                "alternative": k,
+                "attempt": attempt,
+                "theta": np.asarray(theta, dtype=float).tolist(),
+                "state": getattr(exc, "call_state", None) or "unknown",
+                "failure": f"{type(exc).__name__}: {exc}",
+            }  # fmt: skip
+        )
         raise
 
 
@@ -428,50 +435,104 @@ def _decide(
     return decision
 
 
+#: an unfinished draw: (kind, guide, alternative, attempt)
+Draw = tuple[str, int, int | None, int]
+
+
+def unfinished_decisions(
+    task: Task, book: Journal | None, on_unfinished: Callable[[str], str] | None
+) -> dict[Draw, str]:
+    """What to do with each execution `book` shows unfinished, decided before anything runs:
+    a simulated (deterministic) task executes it again (nothing ran on hardware); a real one
+    asks `on_unfinished`, or refuses (`UnfinishedCallError`) without it."""
+    if book is None:
+        return {}
+    return {
+        (e["for"], e["guide"], e.get("alternative"), e["attempt"]): (
+            REEXECUTE if task.deterministic else _decide(book, e, on_unfinished)
+        )
+        for e in book.unfinished()
+    }
+
+
 # ---------------------------------------------------------------------------------- builder
 
 
-def build_hindsight(
-    task: Task,
-    settings: HindsightSettings = HindsightSettings(),
-    *,
-    run_guide: RunGuide | None = None,
-    run_alternative: RunAlternative | None = None,
-    journal: str | Path | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
-    on_unfinished: Callable[[str], str] | None = None,
-) -> ImprovementDataset:
-    """Build a hindsight-relabelled dataset of ``guides x alternatives`` examples.
+@dataclass
+class GuideExamples:
+    """One guide of a hindsight build: its outcome (the hindsight goal), the alternatives
+    executed towards it, the journal lines its executions wrote and what they counted."""
 
-    `progress(done, total)` is called after each guide (with its alternatives); `on_rollout(
-    kind, guide, alternative, rollout)` after each execution ("guide" or "alternative"), e.g.
-    to print it live; `on_unfinished(description)` decides, before anything runs, what to do
-    with each execution the journal shows unfinished (`REEXECUTE` or `SKIP`). See the module
-    docstring for the procedure and the journal.
-    """
+    guide: int
+    seed: int
+    theta_g: np.ndarray
+    goal: np.ndarray
+    alternatives: list[Rollout]
+    #: the journal lines this build of the guide wrote (a worker sends them back to be
+    #: journalled)
+    entries: list[dict[str, Any]]
+    executed: dict[str, int]
+    failures: dict[str, int]
+    outside: dict[str, int]
+    reused: int
+
+
+def _past_of(
+    entries: list[dict[str, Any]], kind: str, guide: int, k: int | None
+) -> Iterator[dict[str, Any]]:
+    """Entries of one draw (all its attempts, failed ones included), in order."""
+    for entry in entries:
+        if (
+            entry["kind"] in (kind, f"{kind}-failed", f"{kind}-outside")
+            and entry["guide"] == guide
+            and (entry.get("alternative") == k)
+        ):
+            yield entry
+
+
+def check_hindsight_task(task: Task) -> None:
+    """Refuse a task the hindsight builder cannot relabel, naming what it lacks."""
     if not task.goal_conditioned:
         raise InputError(
             f"hindsight relabelling needs a goal-conditioned task (its goal is the outcome of a "
             f"guiding execution); {task.name!r} has a fixed goal: use the brute-force builder"
         )
+    if not task.implements("instance"):
+        raise InputError(
+            f"task {task.name!r} does not implement instance(goal, seed), which hindsight "
+            "relabelling needs (each alternative runs on the instance whose goal is its "
+            "guide's outcome); `icpi tasks --check` lists what a task lacks"
+        )
+
+
+def build_guide(
+    task: Task,
+    settings: HindsightSettings,
+    guide: int,
+    *,
+    past: list[dict[str, Any]] = (),  # type: ignore[assignment]
+    journal: Journal | JournalLines | None = None,
+    run_guide: RunGuide | None = None,
+    run_alternative: RunAlternative | None = None,
+    on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
+    decisions: Mapping[Draw, str] | None = None,
+    journal_name: str = "the journal",
+) -> GuideExamples:
+    """Guide `guide` with its alternatives (steps 1-3 of the module docstring), reusing the
+    executions of `past` (this guide's journal lines) and writing every new journal line
+    (an execution's intent first) to `journal` as it happens (default: lines kept in memory,
+    returned in `GuideExamples.entries`); `decisions` says what to do with the draws the
+    journal shows unfinished (`unfinished_decisions`). Deterministic for given settings: a
+    build in worker processes (``icpi dataset build --workers N``) runs its guides through
+    here too."""
+    decisions = decisions or {}
     default_guide, default_alternative = simulated_runs(task)
     run_guide = run_guide or default_guide
     run_alternative = run_alternative or default_alternative
-    book = (
-        Journal(
-            journal,
-            {"task": task.name, "task_version": str(task.version), "settings": settings.as_json()},
-        )
-        if journal is not None
-        else None
-    )
-    decisions = {
-        (e["for"], e["guide"], e.get("alternative"), e["attempt"]): _decide(book, e, on_unfinished)
-        for e in (book.unfinished() if book is not None else [])
-    }
-    started = time.perf_counter()
-    rows = ExampleRows()
+    past = list(past)
+    kept = journal is not None
+    book = journal if journal is not None else JournalLines()
+    first_line = len(book.entries)
     failures = {"guide": 0, "alternative": 0}
     outside = {"guide": 0, "alternative": 0}
     executed = {"guide": 0, "alternative": 0}
@@ -479,26 +540,25 @@ def build_hindsight(
 
     def execute(
         kind: str,
-        guide: int,
         k: int | None,
         draw: Callable[[int], np.ndarray],
         run: Callable[[np.ndarray], Rollout],
     ) -> Rollout:
         nonlocal reused
-        past = list(book.find(kind, guide, k)) if book is not None else []
-        for entry in past:
+        found = list(_past_of(past, kind, guide, k))
+        for entry in found:
             if entry["kind"] == kind:
                 expected = np.clip(draw(entry["attempt"]), task.space.low, task.space.high)
                 if not np.array_equal(np.asarray(entry["theta"]), expected):
                     raise JournalError(
-                        f"journal {book.path}: the {kind} ({guide}, {k}) recorded theta "
+                        f"{journal_name}: the {kind} ({guide}, {k}) recorded theta "
                         f"{entry['theta']}, the settings draw {expected.tolist()}"
                     )
                 reused += 1
                 return _rollout_of(entry)
-        failures[kind] += sum(1 for e in past if e["kind"].endswith("-failed"))
-        outside[kind] += sum(1 for e in past if e["kind"].endswith("-outside"))
-        attempt = len(past)
+        failures[kind] += sum(1 for e in found if e["kind"].endswith("-failed"))
+        outside[kind] += sum(1 for e in found if e["kind"].endswith("-outside"))
+        attempt = len(found)
         limit = settings.max_guide_draws if kind == "guide" else settings.max_redraws
         while True:
             if attempt > limit:
@@ -531,15 +591,15 @@ def build_hindsight(
                         and kind == "guide"
                         and not settings.in_region(np.asarray(rollout.states[-1]))
                     )
-                    if book is not None and rollout is not None:
+                    if rollout is not None:
                         entry_kind = f"{kind}-outside" if away else kind
                         book.write(rollout_entry(entry_kind, guide, k, attempt, rollout))
             except Interrupted as exc:
-                if exc.call_state is None and book is not None:  # after the answer came back
+                if exc.call_state is None and kept:  # after the answer came back
                     exc.call_state = "executed"
                     which = f"{kind} {guide}" + ("" if k is None else f", alternative {k}")
                     exc.add_note(f"the executor had answered {which}: its outcome is in "
-                                 f"{book.path} and the resume uses it")  # fmt: skip
+                                 f"{journal_name} and the resume uses it")  # fmt: skip
                 raise
             if rollout is None:
                 failures[kind] += 1
@@ -558,43 +618,60 @@ def build_hindsight(
                 on_rollout(kind, guide, k, rollout)
             return rollout
 
-    outcomes = []
-    for g in range(settings.guides):
-        seed = settings.first_seed + g
-        guide = execute(
-            "guide",
-            g,
-            None,
-            lambda a, g=g: draw_guide(task, settings, g, a),
-            lambda theta, seed=seed: run_guide(theta, seed),
+    seed = settings.first_seed + guide
+    guide_rollout = execute(
+        "guide",
+        None,
+        lambda a: draw_guide(task, settings, guide, a),
+        lambda theta: run_guide(theta, seed),
+    )
+    theta_g = guide_rollout.theta
+    goal = np.asarray(guide_rollout.states[-1], dtype=float)
+    alternatives = [
+        execute(
+            "alternative",
+            k,
+            lambda a, k=k: draw_alternative(task, settings, theta_g, guide, k, a),
+            lambda theta: run_alternative(theta, goal, seed),
         )
-        theta_g = guide.theta
-        goal = np.asarray(guide.states[-1], dtype=float)
-        outcomes.append(goal)
-        for k in range(settings.alternatives):
-            alt = execute(
-                "alternative",
-                g,
-                k,
-                lambda a, g=g, k=k, t=theta_g: draw_alternative(task, settings, t, g, k, a),
-                lambda theta, goal=goal, seed=seed: run_alternative(theta, goal, seed),
-            )
-            rows.add(alt, theta_g, seed, goal=goal)
-        if progress is not None:
-            progress(g + 1, settings.guides)
-    elapsed = time.perf_counter() - started
+        for k in range(settings.alternatives)
+    ]
+    entries = book.entries[first_line:]
+    return GuideExamples(guide, seed, theta_g, goal, alternatives, entries, executed, failures,
+                         outside, reused)  # fmt: skip
+
+
+def assemble_hindsight(
+    task: Task,
+    settings: HindsightSettings,
+    guides: list[GuideExamples],
+    *,
+    elapsed: float,
+    journal: Path | None = None,
+) -> ImprovementDataset:
+    """The dataset of built guides (in guide order), with the build's meta."""
+    rows = ExampleRows()
+    guides = sorted(guides, key=lambda g: g.guide)
+    for block in guides:
+        for alt in block.alternatives:
+            rows.add(alt, block.theta_g, block.seed, goal=block.goal)
+    outcomes = [g.goal for g in guides]
     spread = np.ptp(np.array(outcomes), axis=0) if outcomes else np.zeros(task.state_dim)
+
+    def total(counter: str, kind: str) -> int:
+        return sum(getattr(g, counter)[kind] for g in guides)
+
     costs = rows.costs
     meta: dict[str, Any] = {
         "builder": BUILDER,
         "settings": settings.as_json(),
         "stats": {
-            "executions": executed["guide"] + executed["alternative"],
-            "guide_executions": executed["guide"],
-            "reused_from_journal": reused,
-            "failed_guide_rollouts": failures["guide"],
-            "failed_alternative_rollouts": failures["alternative"],
-            "guides_outside_goal_region": outside["guide"],
+            "executions": total("executed", "guide") + total("executed", "alternative"),
+            "guide_executions": total("executed", "guide"),
+            "reused_from_journal": sum(g.reused for g in guides),
+            "failed_guide_rollouts": total("failures", "guide"),
+            "failed_alternative_rollouts": total("failures", "alternative"),
+            "guides_outside_goal_region": total("outside", "guide"),
             "cost_unit": str(task.cost_unit),
             "cost": {"median": float(np.median(costs)), "max": float(costs.max())},
             "goal_spread": [float(v) for v in spread],
@@ -605,6 +682,55 @@ def build_hindsight(
         # where the search takes the same branches (docs/reproducibility.md)
         "numerics": numerics.fingerprint(),
     }
-    if book is not None:
-        meta["settings"]["journal"] = book.path.name
+    if journal is not None:
+        meta["settings"]["journal"] = Path(journal).name
     return rows.dataset(task.name, str(task.version), meta)
+
+
+def open_journal(task: Task, settings: HindsightSettings, path: str | Path) -> Journal:
+    """The journal of a build of `task` with `settings` at `path` (new, or resumed)."""
+    return Journal(
+        path, {"task": task.name, "task_version": str(task.version), "settings": settings.as_json()}
+    )
+
+
+def build_hindsight(
+    task: Task,
+    settings: HindsightSettings = HindsightSettings(),
+    *,
+    run_guide: RunGuide | None = None,
+    run_alternative: RunAlternative | None = None,
+    journal: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_rollout: Callable[[str, int, int | None, Rollout], None] | None = None,
+    on_unfinished: Callable[[str], str] | None = None,
+) -> ImprovementDataset:
+    """Build a hindsight-relabelled dataset of ``guides x alternatives`` examples.
+
+    `progress(done, total)` is called after each guide (with its alternatives); `on_rollout(
+    kind, guide, alternative, rollout)` after each execution ("guide" or "alternative"), e.g.
+    to print it live; `on_unfinished(description)` decides, before anything runs, what to do
+    with each execution the journal shows unfinished (`REEXECUTE` or `SKIP`). See the module
+    docstring for the procedure and the journal.
+    """
+    check_hindsight_task(task)
+    book = open_journal(task, settings, journal) if journal is not None else None
+    decisions = unfinished_decisions(task, book, on_unfinished)
+    started = time.perf_counter()
+    guides = []
+    name = f"journal {book.path}" if book is not None else "the journal"
+    for g in range(settings.guides):
+        past = [e for e in book.entries if e.get("guide") == g] if book is not None else []
+        guides.append(
+            build_guide(
+                task, settings, g, past=past, journal=book,
+                run_guide=run_guide, run_alternative=run_alternative, on_rollout=on_rollout,
+                decisions=decisions, journal_name=name,
+            )
+        )  # fmt: skip
+        if progress is not None:
+            progress(g + 1, settings.guides)
+    elapsed = time.perf_counter() - started
+    return assemble_hindsight(
+        task, settings, guides, elapsed=elapsed, journal=book.path if book is not None else None
+    )

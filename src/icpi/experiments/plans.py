@@ -23,6 +23,7 @@ from icpi.data.dataset import ImprovementDataset
 from icpi.errors import InputError
 from icpi.methods.base import Method
 from icpi.tasks.base import SAME_TASK_TOLERANCE, Task, TaskError, same_task
+from icpi.tasks.registry import TaskSource
 
 #: (method registry name, model spec or None): one method of a plan
 MethodKey = tuple[str, "str | None"]
@@ -61,6 +62,8 @@ class TaskPlan:
     #: own ``theta_0``, the centre of its bounds for the shipped tasks). The plan's task then
     #: starts from it (its ``theta_0`` is set), and config.json records it
     theta_0: np.ndarray | None = None
+    #: where the task came from (`icpi.tasks.TaskSource`; config.json's ``task_sources``)
+    source: TaskSource | None = None
 
     def __post_init__(self) -> None:
         if self.theta_0 is not None:
@@ -237,7 +240,9 @@ class PlanRequest:
 
     The plans are built once per process: calling it again returns the same plans. It
     pickles without them, so a worker process or a Ray task builds its own from it (loading
-    tasks, datasets and models once there).
+    tasks, datasets and models once there). `tasks` are task references as ``make`` takes
+    them (a name, or "MODULE:NAME" for a task of a module on the path), so a fresh interpreter
+    finds a plugin's or a module's task as this one did.
     """
 
     tasks: tuple[str, ...]
@@ -296,15 +301,16 @@ def build_plans(
     from icpi.data import dataset as data
     from icpi.llm.lazy import LazyModel
 
-    task_names = list(tasks)
-    if not task_names:
+    references = [str(t).strip() for t in tasks]
+    if not references:
         raise RunnerError(f"no task given; known tasks: {', '.join(task_registry.names())}")
-    known_tasks = task_registry.names()
-    for name in task_names:
-        if name not in known_tasks:
-            raise RunnerError(f"unknown task {name!r}; known tasks: {', '.join(known_tasks)}")
-    if len(set(task_names)) != len(task_names):
-        raise RunnerError(f"a task is given twice: {task_names}")
+    specs_by_name = {}
+    for reference in references:
+        entry = task_registry.spec(reference)  # refuses an unknown task, listing the known ones
+        if entry.name in specs_by_name:
+            raise RunnerError(f"a task is given twice: {references}")
+        specs_by_name[entry.name] = entry
+    task_names = list(specs_by_name)
     if not hasattr(method_registry, "make"):
         raise RunnerError("the method registry icpi.methods is not available in this install")
     known_methods = list(method_registry.names())
@@ -331,7 +337,7 @@ def build_plans(
 
     explicit: dict[str, Path] = {}
     for file in dataset_files:
-        path = Path(file)
+        path = Path(file).expanduser().resolve()
         found = data.load(path)
         if found.task not in task_names:
             raise RunnerError(
@@ -354,10 +360,8 @@ def build_plans(
     lazy = {spec: LazyModel(spec, options=model_options) for spec in specs}
     plans = []
     for name in task_names:
-        task = task_registry.make(name)
-        path = explicit.get(name)
-        if path is None and data.shipped_path(name).is_file():
-            path = data.shipped_path(name)
+        task = specs_by_name[name].build()
+        path = explicit.get(name) or data.default_path(name)
         dataset = data.load_for(name, str(task.version), path) if path is not None else None
         start = None
         if name in starts:
@@ -376,6 +380,7 @@ def build_plans(
                 language_models={spec: lazy[spec] for spec in specs},
                 model_options=model_options,
                 theta_0=start,
+                source=specs_by_name[name].source,
             )
         )
     return plans

@@ -30,11 +30,9 @@ task's tolerance, not bit for bit (docs/reproducibility.md), and never mixes sil
 
 from __future__ import annotations
 
-import itertools
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import nullcontext
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -48,25 +46,11 @@ from icpi.experiments.executions import (
 )
 from icpi.experiments.locks import run_lock
 from icpi.experiments.plans import RunnerError, TaskPlan, check_request
-from icpi.experiments.pools import (
-    MAX_LOSSES,
-    Done,
-    EpisodeJob,
-    Failed,
-    Lost,
-    Pool,
-    Record,
-    SerialPool,
-    plan_source,
-    warn_lost,
-)
+from icpi.experiments.pools import EpisodeJob, Pending, Pool, SerialPool, drive, plan_source
 from icpi.experiments.progress import BenchmarkProgress
 from icpi.experiments.store import RESULTS_FILE, ResultWriter, StoreError, group_episodes
 from icpi.tasks import numerics
 from icpi.tasks.real.executor import held_by_executors
-
-#: seconds a pool waits for news before the loop checks on its workers again
-POLL_S = 0.5
 
 
 class NumericsWarning(UserWarning):
@@ -173,16 +157,24 @@ def _run_locked(
                 f"{folder / RESULTS_FILE} holds episodes that the config does not plan: "
                 f"{unknown[:5]}"
             )
-        pending = [_Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
+        pending = [Pending(job) for job in jobs if not episode_finished(job.records, iterations)]
         if isinstance(pool, SerialPool) and any(not p.task.deterministic for p in built):
             pool.journal = _journal(folder, pending, unfinished or refuse_unfinished)
         if progress is not None:
             progress.start(built, instances, iterations, existing)
-        _drive(pool, built, source, pending, writer, progress, seen)
+
+        def record(_: Pending, record: dict[str, Any]) -> dict[str, Any]:
+            seen.add(record)
+            written = _write(writer, record, pool)
+            if progress is not None:
+                progress.update(record)
+            return written
+
+        drive(pool, built, source, pending, record)
 
 
 def _journal(
-    folder: Path, pending: list[_Pending], unfinished: UnfinishedPolicy
+    folder: Path, pending: list[Pending], unfinished: UnfinishedPolicy
 ) -> ExecutionJournal:
     """The folder's execution journal, every unfinished call of `pending` decided."""
     journal = ExecutionJournal(folder / EXECUTIONS_FILE)
@@ -212,63 +204,6 @@ def _jobs(
         for seed in instances
         for name, model in plan.methods
     ]
-
-
-@dataclass
-class _Pending:
-    """An episode to run, the records received for it and how often it lost its worker."""
-
-    job: EpisodeJob
-    received: list[dict[str, Any]] = field(default_factory=list)
-    losses: int = 0
-
-    def resumable(self) -> EpisodeJob:
-        return replace(self.job, records=(*self.job.records, *self.received))
-
-
-def _drive(
-    pool: Pool,
-    plans: Sequence[TaskPlan],
-    source: Callable[[], Sequence[TaskPlan]],
-    pending: list[_Pending],
-    writer: ResultWriter,
-    progress: BenchmarkProgress | None,
-    seen: _NumericsSeen,
-) -> None:
-    """Keep the pool's slots busy, write every record it sends, until all are done."""
-    ids = itertools.count()
-    running: dict[int, _Pending] = {}
-    pool.start(plans, source)
-    try:
-        while pending or running:
-            while pending and len(running) < pool.slots:
-                job_id = next(ids)
-                running[job_id] = pending.pop(0)
-                pool.submit(job_id, running[job_id].resumable())
-            for event in pool.events(POLL_S):
-                if isinstance(event, Record):
-                    seen.add(event.record)
-                    running[event.job_id].received.append(_write(writer, event.record, pool))
-                    if progress is not None:
-                        progress.update(event.record)
-                elif isinstance(event, Done):
-                    running.pop(event.job_id)
-                elif isinstance(event, Lost):
-                    lost = running.pop(event.job_id)
-                    lost.losses += 1
-                    if lost.losses >= MAX_LOSSES:
-                        raise RunnerError(
-                            f"{lost.job.describe()} lost its worker {lost.losses} times (last: "
-                            f"{event.reason}); stopping the run; what was done is kept"
-                        )
-                    warn_lost(lost.resumable(), event.reason, lost.losses)
-                    pending.insert(0, lost)
-                elif isinstance(event, Failed):
-                    raise event.error
-    except BaseException:
-        pool.stop()
-        raise
-    pool.close()
 
 
 def _write(writer: ResultWriter, record: dict[str, Any], pool: Pool) -> dict[str, Any]:

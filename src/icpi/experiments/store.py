@@ -45,6 +45,16 @@ rules, one format after the other; nothing is rewritten (records appended on res
 3, and a reader tells them apart by their ``format`` key). A folder of format 3 is refused by an
 icpi that reads only formats 1-2.
 
+Three config keys came later (in format 3; a folder of any format written before them reads
+as follows): ``task_sources`` (where each task came from: built in, a plugin's entry point, a
+module) is absent, and resume then does not compare it (the tasks are found by name, as
+then); ``cache`` (the response cache directory) is absent, and being informative it is never
+compared; ``dataset_files`` held paths as given (relative to the directory the run was started
+from) where it now holds absolute ones: resume looks a relative path up from the current
+directory, then beside the run folder, then among the default datasets (shipped, and the
+user data directory), taking only a file whose sha256 is the recorded one
+(:func:`icpi.experiments.settings.locate_datasets`).
+
 Floats are written with Python's shortest round-trip repr, so a value read back is the value
 that was written, bit for bit (resume relies on this). The file is strict JSON: a
 non-finite float (in a method's request, ``proposal`` or ``rollout_info``) is written as the
@@ -338,7 +348,22 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
         OBJECT_MAP,
         "task -> sha256 of its dataset file, examples and training instances (null: none)",
     ),
-    Field("dataset_files", PATH_MAP, "task -> dataset path (informative)"),
+    Field(
+        "dataset_files",
+        PATH_MAP,
+        "task -> absolute path of its dataset file (informative: resume finds the file by it, "
+        "checked by the sha256 of ``datasets``; see above for folders with relative paths)",
+    ),
+    Field(
+        "task_sources",
+        OBJECT_MAP,
+        'task -> where it came from: ``{"kind": "builtin" | "entry-point" | "module" | '
+        '"registered", "module", "distribution", "version", "entry_point"}`` '
+        "(`icpi.tasks.TaskSource`); resume refuses another source (a module task is found "
+        "again as MODULE:NAME); absent in folders written before it (not compared then)",
+        since=3,
+        required=False,
+    ),
     Field(
         "cost_units",
         STR_MAP,
@@ -368,6 +393,9 @@ CONFIG_SCHEMA: tuple[Field, ...] = (
 INFORMATIVE_CONFIG_KEYS = frozenset(
     {"created", "dataset_files", "cost_units", "format", "executor", "cache"}
 )
+#: config keys compared on resume only when the folder's config holds them (added later
+#: within a format: an older folder did not record them)
+COMPARED_WHEN_RECORDED = frozenset({"task_sources"})
 
 
 def schema_table(schema: Sequence[Field]) -> str:

@@ -20,6 +20,9 @@ name                   method                                            dataset
 ``icpi-state-goal``    ICPI on [theta, s_t, tau_g] (Sec. 5.2 ablation)   yes      yes
 =====================  ================================================  =======  ===
 
+Installed plugins add methods through the entry-point group ``icpi.methods``
+(`icpi.methods.registry`).
+
 Colours and markers (every figure, every run): the Okabe-Ito colour-blind-safe palette, ICPI
 in vermillion with circles, the dataset baselines in blues, the LLM baselines in green and
 purple, random shooting grey.
@@ -36,6 +39,7 @@ from icpi.methods import in_weights as _in_weights
 from icpi.methods import random_shooting as _random_shooting
 from icpi.methods.base import Method, MethodError, Proposal, best_so_far, episode_rng
 from icpi.methods.registry import (
+    ENTRY_POINT_GROUP,
     GROUPS,
     MethodOption,
     MethodSpec,
@@ -43,6 +47,7 @@ from icpi.methods.registry import (
     names,
     needs_dataset,
     parse_options,
+    plugin_failures,
     register,
     spec,
     specs,
@@ -50,6 +55,7 @@ from icpi.methods.registry import (
 )
 
 __all__ = [
+    "ENTRY_POINT_GROUP",
     "GROUPS",
     "Method",
     "MethodError",
@@ -62,6 +68,7 @@ __all__ = [
     "names",
     "needs_dataset",
     "parse_options",
+    "plugin_failures",
     "register",
     "spec",
     "specs",
