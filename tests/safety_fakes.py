@@ -70,6 +70,8 @@ LAUNCHER = textwrap.dedent(
             time.sleep(pause_s)
 
     import icpi.cli
+    import icpi.cli.console
+    import icpi.cli.runs
     from icpi.data import hindsight
     from icpi.experiments import executions, store
     from icpi.tasks.real import executor
@@ -96,7 +98,7 @@ LAUNCHER = textwrap.dedent(
         after(executor.CommandExecutor, "answer")
     elif point == "journalled":
         before(store.ResultWriter, "write")
-    icpi.cli.print_results = lambda folder: icpi.cli.say(f"results: {folder}")
+    icpi.cli.runs.print_results = lambda folder: icpi.cli.console.say(f"results: {folder}")
     sys.argv = ["icpi", *sys.argv[1:]]
     icpi.cli.entry_point()
     """

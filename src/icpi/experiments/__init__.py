@@ -33,7 +33,7 @@ from icpi.experiments.datasets import (
 )
 from icpi.experiments.dry_run import DryRun, estimate_run
 from icpi.experiments.episodes import ResumeError, RunningEpisode
-from icpi.experiments.executions import UnfinishedCallError, unfinished_policy
+from icpi.experiments.executions import UnfinishedCallError, UnfinishedPolicy, unfinished_policy
 from icpi.experiments.frames import PandasMissing, load, load_attempts
 from icpi.experiments.improve import FixedGoalTask, LiveEpisode, improve_plan, parse_goal
 from icpi.experiments.locks import LockedError
@@ -112,6 +112,7 @@ __all__ = [
     "TaskPlan",
     "ThreadPool",
     "UnfinishedCallError",
+    "UnfinishedPolicy",
     "WorkerLostWarning",
     "attach_executors",
     "benchmark_stops",
