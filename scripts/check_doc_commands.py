@@ -12,7 +12,10 @@ split into commands: one per line, a line ending in ``\\`` continued on the next
 ``done``/``fi``/``esac``; ``# comments`` and blank lines are dropped. A python block is one
 program. The commands of one file run in order in one temporary folder (a later command may use
 what an earlier one wrote, as a reader following the page would), each in a fresh ``bash`` with
-the checkout's ``.venv/bin`` first on the PATH.
+the checkout's ``.venv/bin`` first on the PATH, after the lines its page's earlier commands
+carry (what they leave in a reader's shell): a command that only sets a variable
+(``EX="..."``, ``export NAME=...``), and a rule's ``carry`` line (an example plugin's
+``pip install -e``, installed into the page's folder: its ``PYTHONPATH``).
 
 The environment is a headless machine's, as CI's: ``MUJOCO_GL`` and ``DISPLAY`` are unset (a
 command that needs a display fails here as it would there); ``ICPI_CACHE_DIR`` is a folder of
@@ -23,15 +26,18 @@ OpenAI-compatible server on 127.0.0.1 that answers every completion with three s
 How each command is run: the first rule of `RULES` whose ``match`` (a regex, searched in the
 command as written) matches decides: ``skip`` it (with the reason), or run it after the rule's
 ``replace`` pairs (regex, replacement; ``{repo}`` is the checkout, ``{here}`` the page's
-temporary folder) and with its ``append`` text added. The substitutions of `EVERYWHERE` apply
-to every command first (paths of the checkout's own scripts). A command that no rule matches
-runs exactly as written. A command that reads as run exactly like one that ran before (on
-another page) is not run again. Rules exist for three reasons only, each said in its ``why``:
-the command needs what this machine has not (a Ray cluster, a robot, a person at the keyboard);
-it is long (the paper's protocol, a dataset build): then it runs with tiny arguments; or it
-would write into the checkout (a shipped dataset, a script that runs in the checkout): then it
-writes under ``{here}``. Nothing a command writes lands in the checkout (besides ``.venv``,
-which setup builds).
+temporary folder) and with its ``append`` text added. The substitutions of `EVERYWHERE` apply to
+every command first (paths of the checkout's own scripts and examples; a reader's scratch files
+in ``/tmp/`` go into the page's folder). A command that no rule matches runs exactly as written.
+A command that reads as run exactly like one that ran before (on another page, after the same
+carried lines) is not run again, unless it names the page's folder (the page's later commands
+read what it writes there). Rules exist for three reasons only, each said in its ``why``: the
+command needs what this machine has not (a Ray cluster, a robot, a person at the keyboard); it
+is long (the paper's protocol, a dataset build): then it runs with tiny arguments; or it would
+write into the checkout or outside the page's folder (a shipped dataset, the user data
+directory, a script that runs in the checkout, an editable install): then it writes under
+``{here}``. Nothing a command writes lands in the checkout (besides ``.venv``, which setup
+builds).
 
 Adding a command to the docs: nothing to do if it runs in under `TIMEOUT_S` seconds as
 written (on 2 idle cores; ``--timeout-scale`` stretches every limit on a busy machine).
@@ -47,12 +53,14 @@ import hashlib
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+import tomllib
 from dataclasses import dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -83,12 +91,16 @@ class Rule:
     replace: tuple[tuple[str, str], ...] = ()
     append: str = ""
     timeout: float = TIMEOUT_S
+    #: a shell line the page's later commands run after: what the command as written leaves
+    #: in the reader's shell (``export PYTHONPATH=...`` for an install into the page's folder)
+    carry: str = ""
 
 
 #: applied to every command, in order: the checkout's own files, reached from the temporary
-#: folder the commands run in
+#: folder the commands run in, and a reader's scratch files in /tmp, kept in that folder
 EVERYWHERE: tuple[tuple[str, str], ...] = (
-    (r"(^|[\s;])(benchmarks|scripts)/", r"\1{repo}/\2/"),
+    (r"(^|[\s;=])(benchmarks|scripts|examples)/", r"\1{repo}/\2/"),
+    (r"(^|[\s=])/tmp/", r"\1{here}/"),
     (r"(^|\s)source \.venv/", r"\1source {repo}/.venv/"),
     (r"(^|[\s;=])\.venv/bin/", r"\1{repo}/.venv/bin/"),
     # the reader's robot (docs/real-systems.md): the simulated executor stands in for it
@@ -105,6 +117,12 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(r"--ray (auto|ray://)", "needs a running Ray cluster at that address", skip=True),
     Rule(r"--executor manual", "interactive: a person types each outcome", skip=True),
+    Rule(
+        r"^from icpi\.tasks\.real\.task import RealTask\n",
+        "a fragment of examples/throw/icpi_throw/real.py (POLICY_SPACE, THETA_0 and ThrowTask "
+        "are the module's); docs/your-own-task.md's commands load the whole module",
+        skip=True,
+    ),
     Rule(r"(^|\s)\.\.\.(\s|$)", "options elided on the page (`...`)", skip=True),
     Rule(
         r"^(vllm|ollama|llama-server) ",
@@ -133,6 +151,20 @@ RULES: tuple[Rule, ...] = (
         "`icpi report runs/mine --html --videos` runs the same on a run of 4 episodes",
         skip=True,
     ),
+    Rule(
+        r"^pip install -e examples/[\w-]+$",
+        "an editable install writes into the checkout (egg-info) and into the checkout's .venv: "
+        "the example is installed as pip installs it (its packages, its metadata and entry "
+        "points from its pyproject.toml) into the page's folder, on the PYTHONPATH of the "
+        "page's later commands",
+        replace=(
+            (
+                r"^pip install -e (\S+)$",
+                r"python {repo}/scripts/check_doc_commands.py --install \1 {here}/site",
+            ),
+        ),
+        carry="export PYTHONPATH={here}/site${PYTHONPATH:+:$PYTHONPATH}",
+    ),
     # -- long: run with tiny arguments
     Rule(
         r"scripts/quickstart\.sh",
@@ -142,9 +174,14 @@ RULES: tuple[Rule, ...] = (
         timeout=420,
     ),
     Rule(
+        r"^icpi dataset build .*--out (?!src/)",
+        "a dataset build (minutes): 2 instances x 2 samples",
+        append=" --instances 2 --samples-per-instance 2",
+    ),
+    Rule(
         r"^icpi dataset build",
-        "a dataset build (minutes), and it would overwrite the shipped file: 2 instances x 2 "
-        "samples, written here",
+        "a dataset build (minutes), and it would write into the user data directory: 2 "
+        "instances x 2 samples, written here",
         append=" --instances 2 --samples-per-instance 2 --out built.npz",
     ),
     Rule(
@@ -336,12 +373,14 @@ def commands_of(repo: Path = REPO, docs: tuple[str, ...] = DOCS) -> list[Command
 
 @dataclass(frozen=True)
 class Plan:
-    """How one command is run: the text run (None when skipped), the rule and its reason."""
+    """How one command is run: the text run (None when skipped), the rule and its reason, and
+    the shell lines that the page's earlier commands left (`carried`), run before it."""
 
     command: Command
     run: str | None
     rule: Rule | None
     timeout: float
+    carried: tuple[str, ...] = ()
 
     @property
     def why(self) -> str:
@@ -353,13 +392,22 @@ def rule_for(text: str, rules: tuple[Rule, ...] = RULES) -> Rule | None:
     return next((r for r in rules if re.search(r.match, text)), None)
 
 
-def plan(command: Command, repo: Path = REPO, rules: tuple[Rule, ...] = RULES) -> Plan:
-    """What running `command` means (module docstring)."""
+#: a shell command that only sets a variable: the reader's shell keeps it for the next commands
+_ASSIGNMENT = re.compile(r"""^(export\s+)?[A-Za-z_]\w*=("[^"]*"|'[^']*'|[^\s;&|'"]*)$""")
+
+
+def plan(
+    command: Command,
+    repo: Path = REPO,
+    rules: tuple[Rule, ...] = RULES,
+    carried: tuple[str, ...] = (),
+) -> Plan:
+    """What running `command` means (module docstring), after the lines `carried`."""
     if command.language == "file":  # a file the page shows: written as it is
         return Plan(command, command.text, None, 0.0)
     rule = rule_for(command.text, rules)
     if rule is not None and rule.skip:
-        return Plan(command, None, rule, 0.0)
+        return Plan(command, None, rule, 0.0, carried)
     text = command.text
     if command.language in SHELL_LANGUAGES:
         for pattern, replacement in EVERYWHERE:
@@ -369,7 +417,70 @@ def plan(command: Command, repo: Path = REPO, rules: tuple[Rule, ...] = RULES) -
             text = re.sub(pattern, replacement, text)
         text = re.sub(r"  +", " ", text).rstrip() + rule.append
     text = text.replace("{repo}", str(repo))
-    return Plan(command, text, rule, rule.timeout if rule else TIMEOUT_S)
+    return Plan(command, text, rule, rule.timeout if rule else TIMEOUT_S, carried)
+
+
+def plans(
+    commands: list[Command], repo: Path = REPO, rules: tuple[Rule, ...] = RULES
+) -> list[Plan]:
+    """The plans of `commands`, each after the lines its page's earlier commands carry: a
+    variable a command sets (`_ASSIGNMENT`) and its rule's ``carry``."""
+    carried: dict[str, tuple[str, ...]] = {}
+    found: list[Plan] = []
+    for command in commands:
+        before = carried.get(command.file, ())
+        p = plan(command, repo, rules, before)
+        found.append(p)
+        if p.run is None or command.language not in SHELL_LANGUAGES:
+            continue
+        if _ASSIGNMENT.match(command.text):
+            before += (p.run,)
+        if p.rule is not None and p.rule.carry:
+            before += (p.rule.carry.replace("{repo}", str(repo)),)
+        carried[command.file] = before
+    return found
+
+
+def install(project: Path, site: Path) -> None:
+    """`project` (a folder with a pyproject.toml) installed into `site` as pip installs it, without
+    building it: its packages copied, its metadata and entry points in NAME-VERSION.dist-info."""
+    config = tomllib.loads((project / "pyproject.toml").read_text())
+    meta = config["project"]
+    packages = config.get("tool", {}).get("setuptools", {}).get("packages", [])
+    info = site / f"{meta['name'].replace('-', '_')}-{meta['version']}.dist-info"
+    info.mkdir(parents=True, exist_ok=True)
+    for package in packages:
+        folder = package.replace(".", "/")
+        shutil.copytree(
+            project / folder, site / folder, ignore=shutil.ignore_patterns("__pycache__")
+        )
+    (info / "METADATA").write_text(
+        f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n"
+    )
+    lines = []
+    for group, points in meta.get("entry-points", {}).items():
+        lines += [f"[{group}]", *(f"{name} = {value}" for name, value in points.items()), ""]
+    (info / "entry_points.txt").write_text("\n".join(lines))
+    tops = sorted({package.split(".")[0] for package in packages})
+    (info / "top_level.txt").write_text("".join(f"{top}\n" for top in tops))
+    (info / "INSTALLER").write_text("check_doc_commands\n")
+
+
+def deduplicated(planned: list[Plan]) -> list[Plan]:
+    """`planned`, a command run as an earlier one was (after the same carried lines) skipped,
+    unless it names its page's folder, whose later commands read what it writes there."""
+    seen: dict[tuple[str, tuple[str, ...], str], str] = {}
+    found: list[Plan] = []
+    for p in planned:
+        key = (p.command.language, p.carried, p.run or "")
+        if p.run is None or p.command.language == "file" or "{here}" in p.run:
+            pass
+        elif key in seen:
+            p = Plan(p.command, None, Rule("", f"the same command ran at {seen[key]}"), 0)
+        else:
+            seen[key] = p.command.where
+        found.append(p)
+    return found
 
 
 # ------------------------------------------------------------------------------ running
@@ -463,13 +574,13 @@ def run(plan_: Plan, cwd: Path, env: dict[str, str], timeout_scale: float = 1.0)
         target = cwd / str(file_name(plan_.run.splitlines()[0]))
         target.write_text(plan_.run)
         return Outcome(plan_, True, 0.0, f"wrote {target.name}")
-    text = plan_.run.replace("{here}", str(cwd))
+    text = plan_.run
     if plan_.command.language in PYTHON_LANGUAGES:
         script = cwd / f"block_{plan_.command.line}.py"
-        script.write_text(text + "\n")
-        argv = ["python", script.name]
-    else:
-        argv = ["bash", "-euo", "pipefail", "-c", text]
+        script.write_text(text.replace("{here}", str(cwd)) + "\n")
+        text = f"python {script.name}"
+    text = "\n".join((*plan_.carried, text)).replace("{here}", str(cwd))
+    argv = ["bash", "-euo", "pipefail", "-c", text]
     timeout = plan_.timeout * timeout_scale
     started = time.perf_counter()
     process = subprocess.Popen(
@@ -504,40 +615,42 @@ def main(argv: list[str] | None = None) -> int:
         help="multiply every timeout (a machine busy with other jobs; default "
         "$ICPI_DOC_TIMEOUT_SCALE or 1)",
     )
+    parser.add_argument(
+        "--install",
+        nargs=2,
+        metavar=("PROJECT", "SITE"),
+        help="install PROJECT into the folder SITE (`install`; the rule for `pip install -e`)",
+    )
     args = parser.parse_args(argv)
-    plans = [plan(c) for c in commands_of() if args.only is None or args.only in c.file]
+    if args.install:
+        install(Path(args.install[0]), Path(args.install[1]))
+        return 0
+    planned = [p for p in plans(commands_of()) if args.only is None or args.only in p.command.file]
     if args.list:
-        for p in plans:
-            shown = "skipped" if p.run is None else p.run
+        for p in planned:
+            shown = "skipped" if p.run is None else "\n       ".join((*p.carried, p.run))
             print(f"{p.command.where}: {p.command.text}\n    -> {shown}  ({p.why})")
         return 0
     endpoint = StubEndpoint()
     failures = 0
-    seen: dict[tuple[str, str | None], str] = {}
+    once = deduplicated(planned)
     started = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix="icpi-doc-commands-") as scratch:
             scratch = Path(scratch)
             env = environment(scratch, endpoint.url)
-            for file in dict.fromkeys(p.command.file for p in plans):
+            for file in dict.fromkeys(p.command.file for p in planned):
                 cwd = scratch / re.sub(r"\W", "_", file)
                 cwd.mkdir()
-                for p in (p for p in plans if p.command.file == file):
-                    key = (p.command.language, p.run)
-                    if p.run is not None and key in seen and p.command.language != "file":
-                        p = Plan(
-                            p.command, None, Rule("", f"the same command ran at {seen[key]}"), 0
-                        )
-                    elif p.run is not None:
-                        seen[key] = p.command.where
+                for p in (p for p in once if p.command.file == file):
                     outcome = run(p, cwd, env, args.timeout_scale)
                     print(outcome.report(), flush=True)
                     failures += not outcome.ok
     finally:
         endpoint.close()
-    ran = sum(p.run is not None for p in plans)
+    ran = sum(p.run is not None for p in planned)
     print(
-        f"{ran - failures} of {ran} commands ran ({len(plans) - ran} skipped, {failures} failed) "
+        f"{ran - failures} of {ran} commands ran ({len(planned) - ran} skipped, {failures} failed) "
         f"in {time.perf_counter() - started:.0f} s"
     )
     return 1 if failures else 0

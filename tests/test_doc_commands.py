@@ -60,7 +60,7 @@ def test_commands_are_read_with_their_lines_continuations_and_compounds(tmp_path
 def test_every_documented_command_has_a_plan_and_every_rule_is_used():
     commands = checker.commands_of()
     assert len(commands) > 30
-    plans = [checker.plan(c) for c in commands]
+    plans = checker.plans(commands)
     for p in plans:
         assert p.run is not None or p.rule is not None, p.command.where
         if p.run is not None:
@@ -68,9 +68,11 @@ def test_every_documented_command_has_a_plan_and_every_rule_is_used():
             # the long protocols always shrink: no benchmark runs 100 instances or 20 iterations
             assert not re.search(r"--instances (100|[1-9]\d)\b", p.run), p.command.where
             assert "my_robot.py" not in p.run, p.command.where
-            # nothing writes into the shipped datasets
+            # nothing writes into the shipped datasets, nor outside the page's folder
             if p.run.startswith("icpi dataset build"):
-                assert "--out " in p.run, p.command.where
+                assert p.run.count("--out ") == 1, p.command.where
+            assert not re.search(r"(^|[\s=])/tmp/", p.run), p.command.where
+            assert not re.search(r"(^|\s)pip install -e", p.run), p.command.where
             # a script that runs in the checkout writes its run under the page's folder
             if "scripts/quickstart.sh" in p.run:
                 assert "--out {here}/" in p.run, p.command.where
@@ -157,3 +159,58 @@ def test_a_command_past_its_timeout_is_killed_with_what_it_started(tmp_path):
     status = Path(f"/proc/{child}/status")
     # gone, or a zombie that its new parent has not reaped yet: not running either way
     assert not status.exists() or "\tZ" in status.read_text().split("State:")[1].split("\n")[0]
+
+
+def test_a_variable_a_command_sets_and_a_rules_carry_reach_the_pages_later_commands(tmp_path):
+    rules = (
+        checker.Rule(r"^install$", "a test", replace=(("install", "true"),), carry="export B=2"),
+    )
+    commands = [
+        checker.Command("a.md", 1, "bash", 'A="one two"'),
+        checker.Command("a.md", 2, "bash", "install"),
+        checker.Command("a.md", 3, "bash", 'test "$A" = "one two" && test "$B" = 2'),
+        checker.Command("a.md", 4, "python", "import os; assert os.environ['B'] == '2'"),
+        checker.Command("b.md", 1, "bash", 'test -z "${A:-}${B:-}"'),
+    ]
+    planned = checker.plans(commands, rules=rules)
+    assert planned[2].carried == ('A="one two"', "export B=2")
+    env = checker.environment(tmp_path, "x")
+    assert all(checker.run(p, tmp_path, env).ok for p in planned)
+    alone = checker.plan(commands[2], rules=rules)
+    assert not checker.run(alone, tmp_path, env).ok
+
+
+def test_a_command_run_as_before_is_skipped_unless_it_writes_the_pages_folder():
+    def planned(file, text, carried=()):
+        return checker.Plan(checker.Command(file, 1, "bash", text), text, None, 1.0, carried)
+
+    once = checker.deduplicated([
+        planned("a.md", "icpi tasks"), planned("b.md", "icpi tasks"),
+        planned("c.md", "icpi tasks", ("export X=1",)),
+        planned("a.md", "make {here}/x"), planned("b.md", "make {here}/x"),
+    ])  # fmt: skip
+    assert [p.run is not None for p in once] == [True, False, True, True, True]
+    assert "a.md:1" in once[1].why
+
+
+def test_an_example_plugin_installs_into_the_pages_folder_and_its_tasks_load(tmp_path):
+    import subprocess
+
+    def examples_status():
+        status = ["git", "status", "--short", "--ignored", "examples"]
+        return subprocess.run(status, cwd=REPO, capture_output=True, check=True).stdout
+
+    before = examples_status()
+    page = [
+        checker.Command("x.md", 1, "bash", "pip install -e examples/throw"),
+        checker.Command("x.md", 2, "bash", "icpi tasks --check throw-gc"),
+    ]
+    install, check = checker.plans(page)
+    assert "pip" not in install.run and install.run.endswith(" {here}/site")
+    env = checker.environment(tmp_path, "x")
+    assert not checker.run(checker.plan(page[1]), tmp_path, env).ok  # not installed yet
+    assert checker.run(install, tmp_path, env).ok
+    outcome = checker.run(check, tmp_path, env)
+    assert outcome.ok, outcome.output
+    assert (tmp_path / "site" / "icpi_throw" / "throw.py").is_file()
+    assert examples_status() == before
