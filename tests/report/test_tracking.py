@@ -113,3 +113,18 @@ def test_store_locations_and_a_missing_mlflow(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "mlflow", None)
     with pytest.raises(TrackingError, match=r"pip install 'icpi\[mlflow\]'"):
         log_to_mlflow(tmp_path, tmp_path / "store")
+
+
+def test_a_file_uri_is_a_local_folder_and_an_unusable_store_is_one_line(tmp_path, offline):
+    # MLflow refuses its own file store (maintenance mode): file: is read as the folder form
+    uri, artifacts = store_location((tmp_path / "store").as_uri())
+    assert uri == f"sqlite:///{tmp_path / 'store' / 'mlflow.db'}"
+    assert artifacts == (tmp_path / "store" / "artifacts").as_uri()
+    folder = icpi_run(tmp_path / "run", instances=(0,))
+    logged = log_to_mlflow(folder, (tmp_path / "store").as_uri())
+    assert logged.tracking_uri == uri and logged.episodes > 0
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    for store in (f"sqlite:///{blocked / 'sub' / 'x.db'}", f"sqlite:///{blocked}"):
+        with pytest.raises(TrackingError, match=r"^MLflow store sqlite:///.* cannot be used: \S"):
+            log_to_mlflow(folder, store)

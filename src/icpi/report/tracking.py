@@ -40,6 +40,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlparse
+from urllib.request import url2pathname
 
 from icpi.errors import InputError
 from icpi.experiments.store import CONFIG_FILE, group_episodes
@@ -92,10 +94,14 @@ def _mlflow() -> Any:
 
 
 def store_location(uri: str | Path | None) -> tuple[str, str | None]:
-    """(tracking URI, artifact root or None) for `uri`: a local folder (default ./mlruns)
-    becomes its SQLite store and its artifacts folder; a URI with a scheme stays as it is."""
+    """(tracking URI, artifact root or None) for `uri`: a local folder (default ./mlruns, or a
+    ``file:`` URI) becomes its SQLite store and its artifacts folder; a URI with another scheme
+    stays as it is."""
     text = "" if uri is None else str(uri).strip()
-    if re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", text) and not re.match(r"^[A-Za-z]:[\\/]", text):
+    if text.startswith("file:"):
+        # MLflow refuses its file store now (maintenance mode): a file: URI is a local folder
+        text = url2pathname(urlparse(text).path) or "."
+    elif re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", text) and not re.match(r"^[A-Za-z]:[\\/]", text):
         return text, None
     folder = (Path(text) if text else DEFAULT_STORE).expanduser().resolve()
     folder.mkdir(parents=True, exist_ok=True)
@@ -120,22 +126,39 @@ def log_to_mlflow(
     mlflow = _mlflow()
     # its INFO lines (creating the store's tables) say nothing the summary does not
     logging.getLogger("mlflow").setLevel(logging.WARNING)
-    from mlflow.entities import Metric, Param, RunTag
     from mlflow.tracking import MlflowClient
 
     run = load_run(results)
     summary = summarise_run(run)
     tracking_uri, artifact_root = store_location(uri)
-    client = MlflowClient(tracking_uri=tracking_uri)
     try:
-        experiment = client.get_experiment_by_name(EXPERIMENT)
-        experiment_id = (
-            experiment.experiment_id
-            if experiment is not None
-            else client.create_experiment(EXPERIMENT, artifact_location=artifact_root)
-        )
-    except mlflow.exceptions.MlflowException as exc:
-        raise TrackingError(f"MLflow store {tracking_uri} cannot be used: {exc}") from None
+        return _log(mlflow, MlflowClient(tracking_uri=tracking_uri), run, summary, artifact_root,
+                    out)  # fmt: skip
+    except (mlflow.exceptions.MlflowException, OSError, *_store_errors()) as exc:
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        raise TrackingError(f"MLflow store {tracking_uri} cannot be used: {message}") from None
+
+
+def _store_errors() -> tuple[type[BaseException], ...]:
+    """The errors of MLflow's SQL store (SQLAlchemy's), when it is installed."""
+    try:
+        from sqlalchemy.exc import SQLAlchemyError
+    except ImportError:
+        return ()
+    return (SQLAlchemyError,)
+
+
+def _log(mlflow: Any, client: Any, run: Any, summary: Any, artifact_root: str | None,
+         out: str | Path | None) -> Logged:  # fmt: skip
+    from mlflow.entities import Metric, Param, RunTag
+
+    tracking_uri = client.tracking_uri
+    experiment = client.get_experiment_by_name(EXPERIMENT)
+    experiment_id = (
+        experiment.experiment_id
+        if experiment is not None
+        else client.create_experiment(EXPERIMENT, artifact_location=artifact_root)
+    )
     config = run.config or {}
     folder = run.folder.resolve()
     parent = client.create_run(
