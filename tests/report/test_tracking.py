@@ -124,7 +124,7 @@ def test_a_file_uri_is_a_local_folder_and_an_unusable_store_is_one_line(tmp_path
     logged = log_to_mlflow(folder, (tmp_path / "store").as_uri())
     assert logged.tracking_uri == uri and logged.episodes > 0
     blocked = tmp_path / "a-file"
-    blocked.write_text("")
+    blocked.write_text("not an SQLite database\n" * 20)
     for store in (f"sqlite:///{blocked / 'sub' / 'x.db'}", f"sqlite:///{blocked}"):
         with pytest.raises(TrackingError, match=r"^MLflow store sqlite:///.* cannot be used: \S"):
             log_to_mlflow(folder, store)
