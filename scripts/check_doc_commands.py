@@ -15,7 +15,9 @@ what an earlier one wrote, as a reader following the page would), each in a fres
 the checkout's ``.venv/bin`` first on the PATH, after the lines its page's earlier commands
 carry (what they leave in a reader's shell): a command that only sets a variable
 (``EX="..."``, ``export NAME=...``), and a rule's ``carry`` line (an example plugin's
-``pip install -e``, installed into the page's folder: its ``PYTHONPATH``).
+``pip install -e``, installed into the page's folder: its ``PYTHONPATH``). Pages are
+independent, so two run at once (``--jobs``; every timeout is multiplied by it), and each
+page's lines are printed together when it ends.
 
 The environment is a headless machine's, as CI's: ``MUJOCO_GL`` and ``DISPLAY`` are unset (a
 command that needs a display fails here as it would there); ``ICPI_CACHE_DIR`` is a folder of
@@ -61,6 +63,7 @@ import tempfile
 import threading
 import time
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -616,6 +619,13 @@ def main(argv: list[str] | None = None) -> int:
         "$ICPI_DOC_TIMEOUT_SCALE or 1)",
     )
     parser.add_argument(
+        "--jobs",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="pages run at once, each in its own folder (default: 2, or 1 on one core); every "
+        "timeout is multiplied by it, since the pages share the cores",
+    )
+    parser.add_argument(
         "--install",
         nargs=2,
         metavar=("PROJECT", "SITE"),
@@ -632,20 +642,31 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{p.command.where}: {p.command.text}\n    -> {shown}  ({p.why})")
         return 0
     endpoint = StubEndpoint()
-    failures = 0
     once = deduplicated(planned)
+    jobs = max(1, args.jobs)
+    scale = args.timeout_scale * jobs
     started = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix="icpi-doc-commands-") as scratch:
             scratch = Path(scratch)
             env = environment(scratch, endpoint.url)
-            for file in dict.fromkeys(p.command.file for p in planned):
+            files = list(dict.fromkeys(p.command.file for p in planned))
+            page = {f: [p for p in once if p.command.file == f] for f in files}
+
+            def run_page(file: str) -> list[Outcome]:
                 cwd = scratch / re.sub(r"\W", "_", file)
                 cwd.mkdir()
-                for p in (p for p in once if p.command.file == file):
-                    outcome = run(p, cwd, env, args.timeout_scale)
-                    print(outcome.report(), flush=True)
-                    failures += not outcome.ok
+                return [run(p, cwd, env, scale) for p in page[file]]
+
+            # the longest pages first (most commands that run), each page's lines printed
+            # together when it ends
+            order = sorted(files, key=lambda f: -sum(p.run is not None for p in page[f]))
+            failures = 0
+            with ThreadPoolExecutor(max_workers=jobs) as pool:
+                for outcomes in pool.map(run_page, order):
+                    for outcome in outcomes:
+                        print(outcome.report(), flush=True)
+                        failures += not outcome.ok
     finally:
         endpoint.close()
     ran = sum(p.run is not None for p in planned)
