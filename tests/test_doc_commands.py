@@ -71,7 +71,9 @@ def test_every_documented_command_has_a_plan_and_every_rule_is_used():
             # nothing writes into the shipped datasets, nor outside the page's folder
             if p.run.startswith("icpi dataset build"):
                 assert p.run.count("--out ") == 1, p.command.where
-            assert not re.search(r"(^|[\s=])/tmp/", p.run), p.command.where
+            # (the checkout itself may live under /tmp, as a CI clone does)
+            outside = p.run.replace(str(checker.REPO), "{checkout}")
+            assert not re.search(r"(^|[\s=])/tmp/", outside), p.command.where
             assert not re.search(r"(^|\s)pip install -e", p.run), p.command.where
             # a script that runs in the checkout writes its run under the page's folder
             if "scripts/quickstart.sh" in p.run:

@@ -41,7 +41,7 @@ def test_env_ids_follow_the_paper_names_and_the_task_versions():
     assert env_id("slide") == "icpi/Slide-v2"
     assert env_id("slide-gc") == "icpi/SlideGC-v2"
     assert env_id("rope-swing") == "icpi/RopeSwing-v2"
-    assert env_id("rope-swing-gc") == "icpi/RopeSwingGC-v3"
+    assert env_id("rope-swing-gc") == "icpi/RopeSwingGC-v4"
     assert env_id("roll-gc") == "icpi/RollGC-v1"
     assert env_id("roll-gc-real") == "icpi/RollGCReal-v1"
 

@@ -79,7 +79,10 @@ def test_a_task_registered_elsewhere_joins_with_its_tags():
 
 
 def test_an_unknown_task_lists_the_known_ones():
-    with pytest.raises(TaskError, match="unknown task 'slid'; known tasks: roll-gc, .*slide-gc"):
+    # plugin or module tasks registered by other tests may stand among the built-in ones
+    with pytest.raises(
+        TaskError, match="unknown task 'slid'; known tasks: (.*, )?roll-gc, .*slide-gc"
+    ):
         icpi.tasks.make("slid")
 
 

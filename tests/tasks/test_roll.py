@@ -226,7 +226,7 @@ def test_instance_without_goal_takes_its_outcome_as_goal(task: roll.RollGoalTask
 def test_describe_carries_the_task_numbers(task: roll.RollGoalTask) -> None:
     goal = np.array([333.3, 150.25])
     text = task.describe(goal)
-    paragraphs = text.split("\n\n")
+    paragraphs = text.split("\n")  # one paragraph per line (the appendix boxes' one reading)
     assert len(paragraphs) == 6
     assert paragraphs[0].startswith("A robot is positioned in front of a billiards table.")
     assert paragraphs[-1].startswith("The previous interactions will be provided")
