@@ -13,12 +13,14 @@ import pytest
 from icpi.tasks import numerics
 
 
-def fingerprint_of(env: dict[str, str] | None = None, first: str = "") -> dict:
-    """The fingerprint a fresh Python process reports (after running `first`)."""
+def fingerprint_of(env: dict[str, str | None] | None = None, first: str = "") -> dict:
+    """The fingerprint a fresh Python process reports (after running `first`); a variable of
+    `env` given as None is unset there."""
     show = "import json\nfrom icpi.tasks import numerics\nprint(json.dumps(numerics.fingerprint()))"
     code = f"{first}\n{show}"
+    merged = {**os.environ, **(env or {})}
     out = subprocess.run(
-        [sys.executable, "-c", code], env={**os.environ, **(env or {})},
+        [sys.executable, "-c", code], env={k: v for k, v in merged.items() if v is not None},
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     return json.loads(out.stdout.splitlines()[-1])
@@ -39,17 +41,19 @@ def test_the_same_numerics_give_the_same_id_whatever_was_imported_first():
 
 
 def test_other_kernels_give_another_fingerprint_that_says_what_changed():
-    here = fingerprint_of()
-    other = fingerprint_of({"OPENBLAS_CORETYPE": "Sandybridge"})
+    # the CPU's own kernels, whatever this test process runs under (CI's second kernel set)
+    here = fingerprint_of({"OPENBLAS_CORETYPE": None})
+    kernel = "Prescott" if any("Sandybridge" in lib for lib in here["blas"]) else "Sandybridge"
+    other = fingerprint_of({"OPENBLAS_CORETYPE": kernel})
     assert other["id"] != here["id"]
-    assert all("Sandybridge" in lib for lib in other["blas"])
+    assert all(kernel in lib for lib in other["blas"])
     changes = numerics.fingerprint_changes(here, other)
-    assert changes[0].startswith("blas: [") and "Sandybridge" in changes[0]
-    assert changes[-1].startswith("OPENBLAS_CORETYPE: ") and changes[-1].endswith("Sandybridge")
+    assert changes[0].startswith("blas: [") and kernel in changes[0]
+    assert changes[-1].startswith("OPENBLAS_CORETYPE: ") and changes[-1].endswith(kernel)
     assert numerics.fingerprint_changes(None, other) == [
         "recorded numerics unknown (written by an icpi without fingerprints)"
     ]
-    assert "OPENBLAS_CORETYPE=Sandybridge" in numerics.describe(other)
+    assert f"OPENBLAS_CORETYPE={kernel}" in numerics.describe(other)
 
 
 def test_outcome_differences_against_a_tolerance():
