@@ -132,8 +132,7 @@ def log_to_mlflow(
     summary = summarise_run(run)
     tracking_uri, artifact_root = store_location(uri)
     try:
-        return _log(mlflow, MlflowClient(tracking_uri=tracking_uri), run, summary, artifact_root,
-                    out)  # fmt: skip
+        return _log(MlflowClient(tracking_uri=tracking_uri), run, summary, artifact_root, out)
     except (mlflow.exceptions.MlflowException, OSError, *_store_errors()) as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         raise TrackingError(f"MLflow store {tracking_uri} cannot be used: {message}") from None
@@ -148,8 +147,10 @@ def _store_errors() -> tuple[type[BaseException], ...]:
     return (SQLAlchemyError,)
 
 
-def _log(mlflow: Any, client: Any, run: Any, summary: Any, artifact_root: str | None,
+def _log(client: Any, run: Any, summary: Any, artifact_root: str | None,
          out: str | Path | None) -> Logged:  # fmt: skip
+    """Log `run` through `client` (`log_to_mlflow`, which turns MLflow's errors into one
+    line)."""
     from mlflow.entities import Metric, Param, RunTag
 
     tracking_uri = client.tracking_uri
