@@ -204,7 +204,9 @@ def test_several_processes_writing_at_once_agree_on_every_reply(tmp_path):
         for n in range(4)
     ]
     for proc in procs:
-        assert proc.stdout.readline().strip() == "ready"
+        if proc.stdout.readline().strip() != "ready":
+            proc.kill()
+            pytest.fail(f"a writer did not start: {proc.communicate()[1]}")
     for proc in procs:
         proc.stdin.write("go\n")
         proc.stdin.flush()
@@ -262,6 +264,33 @@ def test_a_busy_cache_is_busy_not_corrupt(tmp_path):
     finally:
         holder.execute("ROLLBACK")
         holder.close()
+
+
+def test_a_wal_switch_refused_as_busy_is_tried_again_until_the_timeout(tmp_path, monkeypatch):
+    # SQLite refuses `PRAGMA journal_mode=WAL` with SQLITE_BUSY at once, without its busy
+    # timeout, while another process opens the same new file (about 1 open in 1,000 with 4
+    # processes creating one cache); the refusal is replayed here on demand.
+    refusals = {"left": 3}
+
+    class Refusing(sqlite3.Connection):
+        def execute(self, sql, *args):
+            if sql == "PRAGMA journal_mode=WAL" and refusals["left"]:
+                refusals["left"] -= 1
+                exc = sqlite3.OperationalError("database is locked")
+                exc.sqlite_errorname = "SQLITE_BUSY"
+                raise exc
+            return super().execute(sql, *args)
+
+    connect = sqlite3.connect
+    monkeypatch.setattr(sqlite3, "connect", lambda *a, **k: connect(*a, factory=Refusing, **k))
+    with ResponseCache(tmp_path) as cache:
+        assert refusals["left"] == 0
+        assert cache._db.execute("PRAGMA journal_mode").fetchone() == ("wal",)
+    refusals["left"] = 10**9  # refused for good: after the timeout, one busy line
+    (tmp_path / "new").mkdir()
+    with pytest.raises(CacheError, match="another process holds its write lock") as caught:
+        ResponseCache(tmp_path / "new", busy_timeout_s=0.3)
+    assert caught.value.kind == "busy"
 
 
 # ----------------------------------------------------------------------------- chat and format

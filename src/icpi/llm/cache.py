@@ -64,9 +64,11 @@ import errno
 import hashlib
 import json
 import os
+import random
 import sqlite3
 import sys
 import threading
+import time
 import warnings
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -253,7 +255,7 @@ class ResponseCache:
         except (OSError, sqlite3.Error) as exc:
             raise cache_error(exc, self.path, "opening it") from None
         try:
-            self._db.execute("PRAGMA journal_mode=WAL")
+            self._enable_wal(busy_timeout_s)
             self._db.execute("PRAGMA synchronous=NORMAL")
             self._db.execute(
                 "CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)"
@@ -279,6 +281,25 @@ class ResponseCache:
                 "--cache DIR or run with --no-cache",
                 "format",
             )
+
+    def _enable_wal(self, busy_timeout_s: float) -> None:
+        """Put the file in WAL mode (once: the mode is stored in the file). SQLite answers
+        ``PRAGMA journal_mode=WAL`` with SQLITE_BUSY at once, without waiting on the busy
+        timeout, while another connection opens the same new file; measured here: 1 open in
+        about 1,000 failed that way with 4 processes creating one cache together. So the
+        switch is retried until the busy timeout has passed."""
+        deadline = time.monotonic() + busy_timeout_s
+        while True:
+            try:
+                (mode,) = self._db.execute("PRAGMA journal_mode").fetchone()
+                if str(mode).lower() != "wal":
+                    (mode,) = self._db.execute("PRAGMA journal_mode=WAL").fetchone()
+                if str(mode).lower() == "wal" or time.monotonic() >= deadline:
+                    return  # not switched in time: rollback mode, slower but as correct
+            except sqlite3.OperationalError as exc:
+                if _kind(exc) != "busy" or time.monotonic() >= deadline:
+                    raise
+            time.sleep(0.01 + 0.04 * random.random())
 
     def _migrate(self) -> str:
         """Bring a file of format 1 or 2 to `CACHE_FORMAT` in one transaction (the columns
