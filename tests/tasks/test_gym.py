@@ -46,6 +46,21 @@ def test_env_ids_follow_the_paper_names_and_the_task_versions():
     assert env_id("roll-gc-real") == "icpi/RollGCReal-v1"
 
 
+def test_the_ids_the_docs_list_are_the_registered_ones():
+    import re
+
+    import icpi.tasks.gym as gym_module
+
+    builtin = [n for n in icpi.tasks.names() if icpi.tasks.spec(n).source.kind == "builtin"]
+    rows = re.findall(r"^``([\w-]+)``\s+(\S+)\s+``(icpi/\S+)``$", gym_module.__doc__, re.M)
+    assert sorted(rows) == sorted(
+        (n, icpi.tasks.make(n).version.split(":")[0].split()[0], env_id(n)) for n in builtin
+    )
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    listed = re.search(r"Gymnasium: .*?(?=\n\n)", readme, re.S).group(0)
+    assert set(re.findall(r"icpi/\w+-v\d+", listed)) == {env_id(n) for n in builtin}
+
+
 def test_a_version_without_a_number_is_refused_by_name():
     class Unversioned(FakeTask):
         version = "mujoco 4.0.1 and a new puck"

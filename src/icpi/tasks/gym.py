@@ -37,7 +37,7 @@ task                version                      Gymnasium id
 ``slide``           slide-2                      ``icpi/Slide-v2``
 ``slide-gc``        slide-2                      ``icpi/SlideGC-v2``
 ``rope-swing``      rope-2                       ``icpi/RopeSwing-v2``
-``rope-swing-gc``   rope-3                       ``icpi/RopeSwingGC-v3``
+``rope-swing-gc``   rope-4                       ``icpi/RopeSwingGC-v4``
 ``roll-gc``         roll-1                       ``icpi/RollGC-v1``
 ``roll-gc-real``    roll-real-1                  ``icpi/RollGCReal-v1``
 ==================  ===========================  ==================
