@@ -532,3 +532,21 @@ def test_the_first_release_spellings_still_work_with_a_note(tmp_path):
     assert both.exit_code == 2 and "give only --method" in " ".join(both.output.split())
     help_text = invoke("benchmark", "--help").output
     assert "--methods" not in help_text and "--method" in help_text
+
+
+def test_listings_in_an_80_column_terminal_cut_no_name_short():
+    import subprocess
+
+    icpi_command = Path(sys.executable).with_name("icpi")
+    env = {"PATH": str(icpi_command.parent), "COLUMNS": "80", "HOME": str(Path.home())}
+    names = "import json, icpi.methods as m, icpi.tasks as t; print(json.dumps([m.names(), "
+    names += "t.names()]))"
+    methods, tasks = json.loads(subprocess.run([sys.executable, "-c", names], capture_output=True,
+                                               text=True, env=env, check=True).stdout)  # fmt: skip
+    for listing, names in (("methods", methods), ("tasks", tasks)):
+        shown = subprocess.run(
+            [str(icpi_command), listing], capture_output=True, text=True, env=env, check=True
+        ).stdout
+        assert "…" not in shown
+        firsts = [line.split("│")[1].strip() for line in shown.splitlines() if "│" in line]
+        assert set(names) <= set(firsts), listing

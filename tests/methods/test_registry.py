@@ -303,10 +303,11 @@ def test_one_registration_is_seen_by_the_cli_the_runner_and_the_report(tmp_path,
     report = cli.invoke(app, ["report", "run"])
     assert report.exit_code == 0 and "Towards Goal" in report.output
     # `icpi methods` lists it, and its options
-    listing = cli.invoke(app, ["methods"], env={"COLUMNS": "200"})
+    listing = cli.invoke(app, ["methods"])
     assert listing.exit_code == 0 and "towards-goal" in listing.output
-    assert "Towards Goal" in listing.output and "halfway" in listing.output
-    options = cli.invoke(app, ["methods", "towards-goal"], env={"COLUMNS": "200"})
+    assert "halfway" in listing.output
+    options = cli.invoke(app, ["methods", "towards-goal"])
+    assert "options of towards-goal (Towards Goal)" in options.output
     assert "fraction" in options.output and "share of the error undone" in options.output
     # an unknown name is refused listing the registered one
     refused = cli.invoke(app, ["benchmark", "--task", "fake", "--method", "nope"])

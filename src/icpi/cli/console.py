@@ -114,10 +114,12 @@ def split_values(values: list[str] | None) -> list[str] | None:
 
 
 def print_table(title: str, columns: Iterable[str], rows: Iterable[Iterable[str]], **kw) -> None:
-    """A rich table of `rows` under `columns` (`kw`: `rich.table.Table`'s options)."""
+    """A rich table of `rows` under `columns` (`kw`: `rich.table.Table`'s options). Nothing is
+    cut short in a narrow terminal: the first column (the names one types) stays on one line,
+    the others wrap."""
     table = Table(title=title, **kw)
-    for column in columns:
-        table.add_column(column)
+    for i, column in enumerate(columns):
+        table.add_column(column, no_wrap=i == 0, overflow="fold")
     for row in rows:
         table.add_row(*row)
     console.print(table)
