@@ -483,7 +483,9 @@ def rich_estimate(result: Estimate, concurrency: int = 1) -> Any:
         columns.append(f"time at --concurrency {concurrency}")
     for column in columns:
         table.add_column(
-            column, justify="left" if column in ("task", "method", "model") else "right"
+            column,
+            justify="left" if column in ("task", "method", "model") else "right",
+            no_wrap=column in ("task", "method"),
         )
     for line in result.lines:
         llm = line.model is not None
@@ -568,7 +570,7 @@ def rich_method_totals(result: Estimate) -> Any:
                "output tokens", "tokens counted", "cost $ (least..most)"]  # fmt: skip
     for column in columns:
         table.add_column(column, justify="left" if column in ("method", "model",
-                         "tokens counted") else "right")  # fmt: skip
+                         "tokens counted") else "right", no_wrap=column == "method")  # fmt: skip
     for total in method_totals(result):
         bounds = f"{total.queries:,.0f} ({total.queries_low:,.0f}..{total.queries_high:,.0f})"
         cost = _dollars(total.cost)

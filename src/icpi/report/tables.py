@@ -416,7 +416,7 @@ def rich_table(summary: Summary) -> Any:
         title=f"Table 1: final best cost after {summary.iterations} iterations, mean (std) "
         "(lower is better)"
     )
-    table.add_column("Method")
+    table.add_column("Method", no_wrap=True)
     for task in summary.tasks:
         table.add_column(escape(_header(summary, task)), justify="right")
     for _, rows in summary.groups():
@@ -433,7 +433,7 @@ def rich_table2(table2_: Table2) -> Any:
 
     summary = table2_.summary
     table = Table(title=f"Table 2: ICPI ablations. {table2_.last_row_note}")
-    table.add_column("Inputs")
+    table.add_column("Inputs", no_wrap=True)
     table.add_column("LLM Model")
     for task in summary.tasks:
         table.add_column(escape(_header(summary, task)), justify="right")

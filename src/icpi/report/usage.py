@@ -185,7 +185,7 @@ def rich_usage(rows: list[UsageRow]) -> Any:
     table = Table(title="LLM queries, tokens and cost per method and model")
     for column in USAGE_COLUMNS:
         table.add_column(column, justify="left" if column in ("method", "model", "API")
-                         else "right")  # fmt: skip
+                         else "right", no_wrap=column == "method")  # fmt: skip
     for row in rows:
         table.add_row(*map(escape, _cells(row)))
     table.add_section()
