@@ -177,6 +177,12 @@ RULES: tuple[Rule, ...] = (
         timeout=420,
     ),
     Rule(
+        r"^import icpi\.tasks, icpi\.methods, icpi\.llm\n",
+        "README's layers from Python: five ICPI proposals on the embedded model (a minute on "
+        "a busy machine): one",
+        replace=((r"range\(5\)", "range(1)"),),
+    ),
+    Rule(
         r"^icpi dataset build .*--out (?!src/)",
         "a dataset build (minutes): 2 instances x 2 samples",
         append=" --instances 2 --samples-per-instance 2",
