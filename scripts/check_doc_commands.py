@@ -223,6 +223,15 @@ RULES: tuple[Rule, ...] = (
         append=f" {TINY_RUN}",
     ),
     Rule(
+        r"^icpi benchmark --task rope-swing --task rope-swing-gc --instances",
+        "both rope tasks with every default method (3 minutes on a busy machine: rope rollouts, "
+        "and four LLM methods' prompts of rope examples on the embedded model): one instance, "
+        "one iteration, a dataset method and ICPI",
+        replace=((r"--instances \d+", ""), (r"--iterations \d+", "")),
+        append=f" --method lin-knn-20,icpi {TINY_RUN}",
+        timeout=300,
+    ),
+    Rule(
         r"^icpi benchmark (?!--out \S+$)(?!.*--dry-run)",
         "N x K episodes (minutes to hours): one instance, one iteration",
         replace=((r"--instances \d+", ""), (r"--iterations \d+", "")),
