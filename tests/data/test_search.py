@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from icpi.data.search import SearchResult, brute_force, margin, on_bound
+from icpi.data.search import SearchResult, brute_force, margin, on_bound, search_settings
 from icpi.tasks.base import PolicySpace, Rollout, SimulationError, Task, TaskInstance
 
 
@@ -89,6 +89,29 @@ def test_failed_rollouts_are_counted_not_fatal() -> None:
     all_fail = _AnalyticInstance(task, 0, np.array([0.3, -0.2]), fail_if=lambda th: True)
     with pytest.raises(SimulationError, match="every one"):
         brute_force(all_fail, grid_points=2, refine=0)
+
+
+def test_a_start_near_a_solution_is_refined_before_the_grid() -> None:
+    task = _Analytic()
+    solution = brute_force(task.sample(0), tol=1e-4).theta
+    inst = task.sample(0)
+    result = brute_force(inst, tol=1e-4, starts=[solution + 0.02 * task.space.width])
+    assert result.solved
+    assert result.n_rollouts == inst.calls < 27  # fewer than the coarse grid alone
+    np.testing.assert_allclose(inst.outcome(result.theta), inst.goal, atol=1e-4)
+    # a start outside the bounds is moved into the inner box: no rollout is clipped
+    clipped: list[bool] = []
+
+    class Recorded(_AnalyticInstance):
+        def rollout(self, theta: object) -> Rollout:
+            result = super().rollout(theta)
+            clipped.append(result.clipped)
+            return result
+
+    assert brute_force(Recorded(task, 0, inst.goal), tol=1e-4, starts=[task.space.high + 10]).solved
+    assert clipped and not any(clipped)
+    # which policies a call starts from is not a setting a dataset's meta records
+    assert "starts" not in search_settings()
 
 
 @pytest.mark.parametrize(

@@ -9,6 +9,7 @@ import pytest
 
 import icpi.tasks
 from icpi.data.search import brute_force
+from solutions import nearest_solutions
 
 pytestmark = pytest.mark.slow
 
@@ -21,7 +22,8 @@ def test_every_sampled_goal_is_reachable() -> None:
     unsolved, thetas = [], []
     for seed in range(N_INSTANCES):
         instance = task.sample(seed)
-        result = brute_force(instance, tol=TOLERANCE / 2)
+        # started from similar training instances' theta* (tests/solutions.py)
+        result = brute_force(instance, tol=TOLERANCE / 2, starts=nearest_solutions(task, instance))
         again = instance.rollout(result.theta)
         assert again.cost == result.cost and not again.clipped
         if result.cost >= TOLERANCE or again.info["cushion_contact"]:

@@ -31,6 +31,7 @@ from icpi.tasks.rope_swing import (
     reachable_goals,
     split_goals,
 )
+from solutions import nearest_solutions
 
 # a fast, large swing (top speed, large elbow and wrist offsets) and a slow, small one
 FAST = np.array([3.14, -np.pi, -2.0])
@@ -312,7 +313,12 @@ def test_ten_sampled_instances_are_solvable(task_cls):
 
     task = task_cls()
     instances = [task.sample(seed) for seed in range(10)]
-    found = [brute_force(inst, tol=0.01) for inst in instances]
+    # the search starts from the solutions of the most similar training instances
+    # (tests/solutions.py; from scratch the ten rope-swing instances took 450 rollouts of a
+    # third of a second each, from there 52)
+    found = [
+        brute_force(inst, tol=0.01, starts=nearest_solutions(task, inst)) for inst in instances
+    ]
     assert all(r.cost < 0.01 for r in found), [round(r.cost, 4) for r in found]
     if task_cls is RopeSwingTask:
         # the hidden lengths matter: instance 0's solution misses most of the other instances

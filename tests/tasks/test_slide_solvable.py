@@ -1,7 +1,9 @@
 """Every sampled instance of `slide` and `slide-gc` is solvable: brute force gets within 1 cm.
 
 This is what makes the hidden-parameter ranges (slide) and the goal region (slide-gc)
-documented in `icpi.tasks.slide` valid, and it exercises the search used to build datasets.
+documented in `icpi.tasks.slide` valid. The search starts from the solutions of similar
+training instances (tests/solutions.py); tests/data/test_build.py runs it from scratch, as a
+dataset build does.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import pytest
 
 import icpi.tasks
 from icpi.data.search import brute_force
+from solutions import nearest_solutions
 
 pytestmark = pytest.mark.slow
 
@@ -25,7 +28,8 @@ def test_every_sampled_instance_is_solvable(name: str) -> None:
     thetas = []
     for seed in range(N_INSTANCES):
         instance = task.sample(seed)
-        result = brute_force(instance, tol=TOLERANCE / 2)
+        # started from similar training instances' theta* (tests/solutions.py)
+        result = brute_force(instance, tol=TOLERANCE / 2, starts=nearest_solutions(task, instance))
         # the reported solution reproduces (determinism) and lies inside the bounds
         again = instance.rollout(result.theta)
         assert again.cost == result.cost

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import inspect
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -201,6 +202,7 @@ def _gauss_newton(
 def brute_force(
     instance: TaskInstance,
     *,
+    starts: Sequence[np.ndarray] = (),
     grid_points: int = 3,
     refine: int = 3,
     tol: float = 0.005,
@@ -212,6 +214,9 @@ def brute_force(
     box `margin` (fraction of each range) inside the bounds, then in the whole box.
 
     `tol` is in the task's cost units (metres for the slide tasks). See the module docstring.
+    `starts` are policies tried before the grid (e.g. the solutions of similar instances):
+    each is moved into the inner box and refined there as a grid point would be; without them
+    the search is the one the module docstring describes.
     """
     if grid_points < 2:
         raise ValueError(f"grid_points must be >= 2, got {grid_points}")
@@ -222,7 +227,12 @@ def brute_force(
     ev = _Evaluator(instance, tol)
     dim = instance.task.space.dim
     boxes = [(margin, 1.0 - margin), (0.0, 1.0)] if margin > 0 else [(0.0, 1.0)]
+    space = instance.task.space
     try:
+        lo, hi = boxes[0]
+        for theta in starts:
+            x0 = np.clip((np.asarray(theta, dtype=float) - space.low) / space.width, lo, hi)
+            _gauss_newton(ev, x0, max_rollouts_per_start, fd_step, lo, hi)
         for lo, hi in boxes:
             for points in (grid_points, 2 * grid_points - 1):
                 axis = np.linspace(lo, hi, points)
@@ -248,9 +258,10 @@ def brute_force(
 
 
 def search_settings() -> dict[str, float | int]:
-    """`brute_force`'s default settings (what a dataset's meta records about its search)."""
+    """`brute_force`'s default settings (what a dataset's meta records about its search;
+    `starts`, a call's own policies, is not a setting)."""
     return {
         name: p.default
         for name, p in inspect.signature(brute_force).parameters.items()
-        if p.default is not inspect.Parameter.empty
+        if p.default is not inspect.Parameter.empty and name != "starts"
     }
