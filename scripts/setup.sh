@@ -31,8 +31,12 @@ fi
 if [ ! -x .venv/bin/python ]; then
   "$py" -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --disable-pip-version-check "${locked[@]}" \
+# pip compiles every installed module to bytecode one file after another (half of the install's
+# time); compileall does the same on every core (like pip, it leaves a file that does not
+# compile to Python at import)
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-compile "${locked[@]}" \
   -e '.[test,ray,pandas,mlflow,browser]'
+.venv/bin/python -m compileall -qq -j 0 .venv/lib/python3.11/site-packages || true
 if [ "$want_browser" = 1 ] && ! { command -v chromium && command -v chromedriver; } >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
     echo "installing Debian's chromium and chromium-driver for the browser test ..."
