@@ -33,12 +33,13 @@ every command first (paths of the checkout's own scripts and examples; a reader'
 in ``/tmp/`` go into the page's folder). A command that no rule matches runs exactly as written.
 A command that reads as run exactly like one that ran before (on another page, after the same
 carried lines) is not run again, unless it names the page's folder (the page's later commands
-read what it writes there). Rules exist for three reasons only, each said in its ``why``: the
+read what it writes there). Rules exist for four reasons only, each said in its ``why``: the
 command needs what this machine has not (a Ray cluster, a robot, a person at the keyboard); it
-is long (the paper's protocol, a dataset build): then it runs with tiny arguments; or it would
+is long (the paper's protocol, a dataset build): then it runs with tiny arguments; it would
 write into the checkout or outside the page's folder (a shipped dataset, the user data
 directory, a script that runs in the checkout, an editable install): then it writes under
-``{here}``. Nothing a command writes lands in the checkout (besides ``.venv``, which setup
+``{here}``; or another page's command runs it as its own last step (README's quickstart
+script ends in docs/benchmarks.md's quickstart run): then it is skipped, naming that command. Nothing a command writes lands in the checkout (besides ``.venv``, which setup
 builds).
 
 Adding a command to the docs: nothing to do if it runs in under `TIMEOUT_S` seconds as
@@ -219,8 +220,9 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         r"^icpi benchmark --preset quickstart$",
-        "the main job (minutes): one instance, one iteration",
-        append=f" {TINY_RUN}",
+        "README.md's `bash scripts/quickstart.sh` ends in this very command (after setup), "
+        "which README.md's check runs with tiny arguments",
+        skip=True,
     ),
     Rule(
         r"^icpi benchmark --task rope-swing --task rope-swing-gc --instances",
