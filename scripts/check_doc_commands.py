@@ -39,8 +39,8 @@ is long (the paper's protocol, a dataset build): then it runs with tiny argument
 write into the checkout or outside the page's folder (a shipped dataset, the user data
 directory, a script that runs in the checkout, an editable install): then it writes under
 ``{here}``; or another page's command runs it as its own last step (README's quickstart
-script ends in docs/benchmarks.md's quickstart run): then it is skipped, naming that command. Nothing a command writes lands in the checkout (besides ``.venv``, which setup
-builds).
+script ends in docs/benchmarks.md's quickstart run): then it is skipped, naming that command.
+Nothing a command writes lands in the checkout (besides ``.venv``, which setup builds).
 
 Adding a command to the docs: nothing to do if it runs in under `TIMEOUT_S` seconds as
 written (on 2 idle cores; ``--timeout-scale`` stretches every limit on a busy machine).

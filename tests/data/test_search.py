@@ -115,7 +115,13 @@ def test_a_start_near_a_solution_is_refined_before_the_grid() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"), [({"grid_points": 1}, "grid_points"), ({"refine": -1}, "refine")]
+    ("kwargs", "match"),
+    [
+        ({"grid_points": 1}, "grid_points"),
+        ({"refine": -1}, "refine"),
+        ({"starts": [[0.0, 1.0]]}, r"starts\[0\] must be 3 finite numbers, got \[0.0, 1.0\]"),
+        ({"starts": [[0.0, 1.0, 2.0], [0.0, np.nan, 1.0]]}, r"starts\[1\]"),
+    ],
 )
 def test_bad_arguments_are_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):

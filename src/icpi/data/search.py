@@ -224,14 +224,18 @@ def brute_force(
         raise ValueError(f"refine must be >= 0, got {refine}")
     if not 0.0 <= margin < 0.5:
         raise ValueError(f"margin must be in [0, 0.5) (a fraction of each range), got {margin}")
-    ev = _Evaluator(instance, tol)
-    dim = instance.task.space.dim
-    boxes = [(margin, 1.0 - margin), (0.0, 1.0)] if margin > 0 else [(0.0, 1.0)]
     space = instance.task.space
+    dim = space.dim
+    starts = [np.asarray(theta, dtype=float) for theta in starts]
+    for i, theta in enumerate(starts):
+        if theta.shape != (dim,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"starts[{i}] must be {dim} finite numbers, got {theta.tolist()}")
+    ev = _Evaluator(instance, tol)
+    boxes = [(margin, 1.0 - margin), (0.0, 1.0)] if margin > 0 else [(0.0, 1.0)]
     try:
         lo, hi = boxes[0]
         for theta in starts:
-            x0 = np.clip((np.asarray(theta, dtype=float) - space.low) / space.width, lo, hi)
+            x0 = np.clip((theta - space.low) / space.width, lo, hi)
             _gauss_newton(ev, x0, max_rollouts_per_start, fd_step, lo, hi)
         for lo, hi in boxes:
             for points in (grid_points, 2 * grid_points - 1):
