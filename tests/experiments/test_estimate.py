@@ -102,7 +102,7 @@ def test_free_text_replies_cost_about_two_queries_per_proposal():
     free = [TaskPlan(task=p.task, methods=p.methods, model_options={"constrain": "off"})
             for p in plans()]  # fmt: skip
     unconstrained = estimate.estimate(free, instances=[0], iterations=4, models=["embedded"])
-    assert by_key(constrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 1.3)
+    assert by_key(constrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 1.7)
     assert by_key(unconstrained)[("fake-llm", "embedded")].queries == pytest.approx(4 * 2.0)
 
 
@@ -124,7 +124,7 @@ def test_a_method_that_does_not_resample_repeats_asks_once_per_proposal():
 def test_the_paper_presets_dry_run_counts_one_query_per_proposal(preset):
     from icpi.experiments.settings import resolve_benchmark
 
-    for given, rate in (((), 1.0), (("resample_repeats=true",), 1.3)):
+    for given, rate in (((), 1.0), (("resample_repeats=true",), 1.7)):
         settings = resolve_benchmark(preset=preset, tasks=["slide"], instances=2, options=given)
         result = estimate.estimate(
             settings.plan_request()(), instances=settings.seeds, iterations=settings.iterations,

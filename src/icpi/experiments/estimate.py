@@ -8,7 +8,7 @@ proposal, plus one per retry after an unusable reply and, when it resamples repe
 already executed. One rule gives the queries per proposal of a line: the run folder's own
 rate when resuming; else 1 for a method that does not resample repeats (the paper presets:
 the paper's loop, a repeat is executed again); else the measured rate of a resampling method
-(1.3 with grammar-constrained replies, 2 with free text; :func:`assumed_queries`).
+(1.7 with grammar-constrained replies, 2 with free text; :func:`assumed_queries`).
 Resuming into a folder that already holds records counts only what is left, plus the
 re-execution of the recorded rollouts of each unfinished episode (resume replays them to
 check them).
@@ -90,9 +90,11 @@ QUERIES_PER_PROPOSAL: dict[str, float] = {}
 #: machine), and 116 for 60 in an earlier quickstart run (the records' ``proposal.attempts``)
 DEFAULT_QUERIES_PER_PROPOSAL = 2.0
 #: the same with grammar-constrained replies (the embedded model's default, ``--constrain
-#: auto``): every reply parses; ICPI made 13 queries for 10 proposals on slide (K=10), the
-#: retries all resampling replies that repeated an executed policy
-CONSTRAINED_QUERIES_PER_PROPOSAL = 1.3
+#: auto``): every reply parses, and every retry resamples a reply that repeated an executed
+#: policy: ICPI, ICSI and In-Weights made 1,030 queries for 600 proposals on slide and
+#: rope-swing (N = 10, K = 10; 1.45-1.98 per method and task: docs/methods.md, "Repeated
+#: replies")
+CONSTRAINED_QUERIES_PER_PROPOSAL = 1.7
 #: queries per proposal of an LLM method that does not resample repeats
 #: (``resample_repeats=false``, the paper presets: the paper's loop): a reply that parses is
 #: used even when it repeats an executed policy, so a proposal asks once; only an unusable
