@@ -16,29 +16,25 @@ from icpi.tasks.base import Task, TaskInstance
 
 
 def _features(instance: TaskInstance) -> np.ndarray:
-    """The hidden parameters and the goal of an instance, as one vector."""
-    return np.array([*instance.tau.values(), *np.ravel(instance.goal)], dtype=float)
+    """The task an instance poses (hidden parameters, then goal) as one vector."""
+    return np.array(list(instance.task_parameters().values()), dtype=float)
 
 
 _TRAINING: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 def _training(task: Task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per training instance of the shipped dataset: its features (scaled by their spread over
-    the instances) and its theta*; and the scale."""
+    """Per training instance of the shipped dataset (loaded once per task and version): its
+    features scaled by their spread over the instances, and its theta*; and the scale."""
     key = (task.name, task.version)
     if key not in _TRAINING:
-        _TRAINING[key] = _scaled_training(task)
+        dataset = load_for(task.name, task.version)
+        seeds, first = np.unique(dataset.instance_seed, return_index=True)
+        features = np.array([_features(task.sample(int(seed))) for seed in seeds])
+        spread = features.std(axis=0)
+        scale = np.where(spread > 0, spread, 1.0)
+        _TRAINING[key] = (features / scale, dataset.theta_star[first], scale)
     return _TRAINING[key]
-
-
-def _scaled_training(task: Task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    dataset = load_for(task.name, task.version)
-    seeds, first = np.unique(dataset.instance_seed, return_index=True)
-    features = np.array([_features(task.sample(int(seed))) for seed in seeds])
-    spread = features.std(axis=0)
-    scale = np.where(spread > 0, spread, 1.0)
-    return features / scale, dataset.theta_star[first], scale
 
 
 def nearest_solutions(task: Task, instance: TaskInstance, k: int = 3) -> list[np.ndarray]:
